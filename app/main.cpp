@@ -1,0 +1,29 @@
+/// drumcal: identify and quantify the uncertain parameters of a rotating-drum two-fluid (KTGF)
+/// granular-flow model. See README.md.
+#include <CLI/CLI.hpp>
+
+#include <exception>
+#include <iostream>
+
+#include "commands.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "drumcal: calibrate and quantify the uncertain parameters of a rotating-drum two-fluid\n"
+      "(kinetic theory of granular flow) model against PEPT-style targets.\n"
+      "Run 'drumcal <command> --help' for the options of each command."};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "drumcal 0.1.0");
+
+  drumcal::app::register_closures(app);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const std::exception& e) {
+    std::cerr << "drumcal: error: " << e.what() << "\n";
+    return 2;
+  }
+  return 0;
+}

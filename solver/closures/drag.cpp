@@ -1,0 +1,83 @@
+#include "closures/drag.hpp"
+
+#include <cmath>
+#include <functional>
+#include <map>
+#include <stdexcept>
+
+namespace drumcal {
+namespace drag {
+
+double ergun(double alpha_s, double rho_g, double mu_g, double d, double slip) {
+  const double alpha_g = 1.0 - alpha_s;
+  return 150.0 * alpha_s * alpha_s * mu_g / (alpha_g * d * d) + 1.75 * rho_g * alpha_s * slip / d;
+}
+
+double wen_yu(double alpha_s, double rho_g, double mu_g, double d, double slip) {
+  const double alpha_g = 1.0 - alpha_s;
+  const double re = rho_g * d * slip / mu_g;
+  const double are = alpha_g * re;
+  // 3/4 C_D ... |dv| with C_D = 24/(a Re)(1 + 0.15 (a Re)^0.687) written without dividing by Re,
+  // so it stays finite at zero slip: 3/4 * 24 mu_g/(alpha_g rho_g d) (1+...) * alpha_s alpha_g rho_g / d
+  const double cd_re_slip = 24.0 * mu_g / (alpha_g * rho_g * d) * (1.0 + 0.15 * std::pow(are, 0.687));
+  return 0.75 * cd_re_slip * alpha_s * alpha_g * rho_g / d * std::pow(alpha_g, -2.65);
+}
+
+double gidaspow(double alpha_s, double rho_g, double mu_g, double d, double slip) {
+  return (1.0 - alpha_s) > 0.8 ? wen_yu(alpha_s, rho_g, mu_g, d, slip)
+                               : ergun(alpha_s, rho_g, mu_g, d, slip);
+}
+
+}  // namespace drag
+
+namespace {
+class GidaspowDrag final : public DragModel {
+ public:
+  double K(double a, double rg, double mg, double d, double s) const override {
+    return drag::gidaspow(a, rg, mg, d, s);
+  }
+  std::string name() const override { return "gidaspow"; }
+};
+class WenYuDrag final : public DragModel {
+ public:
+  double K(double a, double rg, double mg, double d, double s) const override {
+    return drag::wen_yu(a, rg, mg, d, s);
+  }
+  std::string name() const override { return "wen_yu"; }
+};
+class ErgunDrag final : public DragModel {
+ public:
+  double K(double a, double rg, double mg, double d, double s) const override {
+    return drag::ergun(a, rg, mg, d, s);
+  }
+  std::string name() const override { return "ergun"; }
+};
+
+// The registry lists every model explicitly (Cantera style: no static self-registration).
+const std::map<std::string, std::function<std::unique_ptr<DragModel>()>>& registry() {
+  static const std::map<std::string, std::function<std::unique_ptr<DragModel>()>> r = {
+      {"gidaspow", [] { return std::make_unique<GidaspowDrag>(); }},
+      {"wen_yu", [] { return std::make_unique<WenYuDrag>(); }},
+      {"ergun", [] { return std::make_unique<ErgunDrag>(); }},
+  };
+  return r;
+}
+}  // namespace
+
+std::vector<std::string> drag_model_names() {
+  std::vector<std::string> n;
+  for (const auto& [k, v] : registry()) n.push_back(k);
+  return n;
+}
+
+std::unique_ptr<DragModel> make_drag_model(const std::string& name) {
+  const auto it = registry().find(name);
+  if (it == registry().end()) {
+    std::string valid;
+    for (const auto& n : drag_model_names()) valid += (valid.empty() ? "" : ", ") + n;
+    throw std::invalid_argument("unknown drag model '" + name + "' (valid: " + valid + ")");
+  }
+  return it->second();
+}
+
+}  // namespace drumcal

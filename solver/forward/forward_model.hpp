@@ -1,0 +1,73 @@
+#pragma once
+/// \file forward_model.hpp
+/// The one interface through which inverse/ and uq/ call a forward model. They never look
+/// behind it: a drum solver, an analytic test model (Rosenbrock, Ishigami) or a surrogate are
+/// all a ForwardModel.
+///
+/// Parameters are addressed by scene key (the path `--set` takes, e.g. "wall.specularity"), so a
+/// parameter point is a set of scene overrides. Each Case is one speed with its own parameter
+/// point (speed-dependent parameters are then just different points per case).
+///
+/// Thread safety: evaluate_case is const and must be callable concurrently from several threads
+/// (no global state). evaluate() runs a batch of cases concurrently on `threads` threads.
+#include <map>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace drumcal {
+
+/// Opaque solver state that an evaluation may hand back for warm-starting a later one.
+struct SolverState;
+
+/// Scene-key -> value. Keys are validated by the model (unknown key: std::invalid_argument).
+using ParameterPoint = std::map<std::string, double>;
+
+struct ProfileSample {
+  double r_over_R;  ///< distance from the centre along the 30-degree line / R
+  double u_t;       ///< tangential solids velocity [m/s], positive with the wall motion
+};
+
+/// A named level of cost and accuracy: a set of scene overrides ("numerics.cell_size_m" = "0.01",
+/// "numerics.mode" = "steady", ...). An empty fidelity uses the base scene as it is.
+struct Fidelity {
+  std::string name = "default";
+  std::vector<std::pair<std::string, std::string>> overrides;
+};
+
+struct Case {
+  double rpm = 20.0;
+  ParameterPoint parameters;
+  std::shared_ptr<const SolverState> warm_start;  ///< may be null (cold start)
+};
+
+struct CaseResult {
+  double rpm = 0.0;
+  bool ok = false;
+  std::string reason;              ///< empty when ok; otherwise why it failed (time, cell, quantity)
+  std::string mode;                ///< "steady" or "transient" (or "analytic")
+  double angle_of_repose_deg = 0;  ///< dynamic angle of repose (alpha_s = 0.3 iso-line)
+  double active_layer_thickness_m = 0;
+  std::vector<ProfileSample> profile;
+  std::map<std::string, double> extra;  ///< further scalar outputs a model offers
+  double wall_time_s = 0;          ///< the cost of this case
+  long steps = 0;                  ///< time steps or nonlinear iterations spent
+  std::shared_ptr<const SolverState> state;  ///< final state, for warm starts (may be null)
+};
+
+class ForwardModel {
+ public:
+  virtual ~ForwardModel() = default;
+  /// One speed at one parameter point.
+  virtual CaseResult evaluate_case(const Case& c, const Fidelity& f) const = 0;
+  /// Scene keys this model accepts as parameters (for validation and for listing).
+  virtual std::vector<std::string> parameter_keys() const = 0;
+  virtual std::string name() const = 0;
+
+  /// A batch of cases evaluated concurrently on up to `threads` threads (order preserved).
+  std::vector<CaseResult> evaluate(const std::vector<Case>& cases, const Fidelity& f,
+                                   int threads = 1) const;
+};
+
+}  // namespace drumcal

@@ -1,0 +1,152 @@
+#pragma once
+/// \file scene.hpp
+/// The scene: everything one forward run needs, as plain structs in SI units.
+///
+/// Units are converted at the door (scene_toml.cpp): degrees become radians and rpm becomes rad/s
+/// when the file is read, never later. The TOML key of each member is given in its comment; the
+/// full key list with types, defaults and allowed ranges lives in schema.cpp (`drumcal keys`).
+///
+/// Sign convention (physics notes, section 4): positive rpm is counter-clockwise seen from the
+/// front (+z towards the viewer), x horizontal, y up, origin on the drum axis, so the bed climbs
+/// the right-hand wall (x > 0).
+#include <string>
+#include <vector>
+
+namespace drumcal {
+
+inline constexpr double kPi = 3.14159265358979323846;
+inline constexpr double kGravity = 9.81;  ///< m s^-2, acting along -y
+
+struct DrumSpec {
+  double diameter_m = 0.1;      ///< drum.diameter_m
+  double fill_fraction = 0.35;  ///< drum.fill_fraction: bed area / drum cross-section, in (0,1)
+  double radius() const { return 0.5 * diameter_m; }
+};
+
+struct ParticleSpec {
+  double diameter_m = 3e-3;      ///< particles.diameter_m
+  double density_kgm3 = 2500.0;  ///< particles.density_kgm3
+  double restitution = 0.9;      ///< particles.restitution (e_s, particle-particle)
+  double alpha_max = 0.63;       ///< particles.alpha_max: packing limit
+  double alpha_init = 0.6;       ///< particles.alpha_init: solids fraction of the initial flat bed
+};
+
+struct GasSpec {
+  double density_kgm3 = 1.2;    ///< gas.density_kgm3
+  double viscosity_pas = 1.8e-5;  ///< gas.viscosity_pas
+};
+
+/// models.drag.model: "gidaspow" (Ergun for alpha_g <= 0.8, Wen-Yu above), "wen_yu", "ergun".
+struct DragSpec {
+  std::string model = "gidaspow";
+};
+
+/// models.radial_distribution.model: "ogawa" (Eq. 18).
+struct RadialDistributionSpec {
+  std::string model = "ogawa";
+};
+
+/// models.granular_temperature.model: "transport" (Eq. 13) or "algebraic" (local equilibrium of
+/// production and dissipation, Eq. 13 without its transport terms).
+struct GranularTemperatureSpec {
+  std::string model = "algebraic";
+};
+
+/// models.friction: frictional viscosity model and its parameters.
+/// model: "none", "schaeffer" (Eq. 19), "johnson_jackson" (Eqs. 23-24), "proposed" (Eq. 25).
+struct FrictionSpec {
+  std::string model = "proposed";
+  double k_lo = 0.35;          ///< models.friction.k_lo [s], proposed model, alpha_s < alpha_split
+  double k_hi = 0.2;           ///< models.friction.k_hi [s], proposed model, alpha_s >= alpha_split
+  double alpha_split = 0.6;    ///< models.friction.alpha_split
+  double blend_width = 0.0;    ///< models.friction.blend_width: 0 = sharp step; > 0 = tanh blend
+  double internal_friction_angle_rad = 30.0 * kPi / 180.0;  ///< models.friction.internal_friction_angle_deg (beta)
+  double alpha_min = 0.5;      ///< models.friction.alpha_min: frictional onset (Eq. 23)
+  double jj_fr_pa = 0.05;      ///< models.friction.jj_fr_pa: Fr of Eq. 23 [Pa]
+  double jj_n = 2.0;           ///< models.friction.jj_n: n of Eq. 23
+  double jj_p = 5.0;           ///< models.friction.jj_p: p of Eq. 23
+};
+
+struct ModelsSpec {
+  DragSpec drag;
+  RadialDistributionSpec radial_distribution;
+  GranularTemperatureSpec granular_temperature;
+  FrictionSpec friction;
+};
+
+/// wall: the drum wall condition.
+struct WallSpec {
+  std::string solids = "johnson_jackson";  ///< wall.solids: "no_slip", "free_slip", "johnson_jackson"
+  bool collisional = true;                 ///< wall.collisional: Eq. 26 first term on/off
+  double specularity = 0.015;              ///< wall.specularity (phi) in [0,1]
+  bool frictional = true;                  ///< wall.frictional: Eq. 26 second term on/off
+  double friction_angle_rad = 30.0 * kPi / 180.0;  ///< wall.friction_angle_deg (delta) in [0,90)
+  double restitution = 0.9;                ///< wall.restitution (e_w, particle-wall)
+  std::string theta_flux = "johnson_jackson";  ///< wall.theta_flux: "johnson_jackson" or "zero"
+  std::string gas = "no_slip";             ///< wall.gas: "no_slip"
+};
+
+struct OperationSpec {
+  double rpm = 20.0;  ///< operation.rpm; positive = counter-clockwise seen from the front
+  double omega() const { return rpm * 2.0 * kPi / 60.0; }  ///< rad/s
+};
+
+/// numerics.regularisation: every regularisation is named here and has a test of its limit.
+struct RegularisationSpec {
+  /// g0 (Eq. 18) is used as printed up to alpha_c = g0_alpha_ratio * alpha_max and continued
+  /// linearly (value and slope matched) above it, so it is finite at alpha_max.
+  double g0_alpha_ratio = 0.995;
+  double i2d_floor_s2 = 1e-6;      ///< floor on I2D in Eqs. 19 and 24 [s^-2]
+  double mu_fr_max_pas = 1e4;      ///< cap on the frictional viscosity [Pa s]
+  double theta_min_m2s2 = 1e-8;    ///< floor on the granular temperature [m2 s-2]
+  double slip_smoothing_ms = 1e-3; ///< Coulomb slip smoothing U/sqrt(U^2+u_eps^2) [m/s]
+  double alpha_momentum_floor = 1e-4;  ///< alpha_s used in solids inertia/division where alpha_s below it
+};
+
+struct NumericsSpec {
+  std::string mode = "transient";  ///< numerics.mode: "transient" or "steady"
+  double cell_size_m = 5e-3;       ///< numerics.cell_size_m: radial cell size, also the wall arc length
+  double dt_s = 1e-3;              ///< numerics.dt_s: (initial) time step
+  bool adaptive_dt = false;        ///< numerics.adaptive_dt
+  double cfl = 0.5;                ///< numerics.cfl: bound for the adaptive step
+  double dt_max_s = 1e-2;          ///< numerics.dt_max_s
+  double revolutions = 6.0;        ///< numerics.revolutions: simulated revolutions (if end_time_s == 0)
+  double end_time_s = 0.0;         ///< numerics.end_time_s: overrides revolutions when > 0
+  double average_revolutions = 3.0;  ///< numerics.average_revolutions: time-average window (last N)
+  double nonlinear_tol = 1e-6;     ///< numerics.nonlinear_tol: relative residual per step
+  int max_nonlinear_iterations = 20;  ///< numerics.max_nonlinear_iterations
+  double steady_tol = 1e-6;        ///< numerics.steady_tol: steady-mode residual tolerance
+  int max_steady_iterations = 200; ///< numerics.max_steady_iterations
+  RegularisationSpec regularisation;
+};
+
+/// diagnostics: definitions of the measured outputs (physics notes, section 4).
+struct DiagnosticsSpec {
+  double iso_level = 0.3;          ///< diagnostics.iso_level: bed surface iso-line of alpha_s
+  double fit_fraction = 0.6;       ///< diagnostics.fit_fraction: central part of the chord fitted
+  double profile_angle_rad = 30.0 * kPi / 180.0;  ///< diagnostics.profile_angle_deg from the downward vertical
+  int profile_points = 21;         ///< diagnostics.profile_points from r = 0 to R
+};
+
+struct OutputSpec {
+  bool vtk = true;   ///< outputs.vtk
+  bool png = true;   ///< outputs.png
+  bool csv = true;   ///< outputs.csv
+};
+
+struct Scene {
+  std::string title;       ///< title
+  std::string reference;   ///< reference
+  std::string source_file; ///< the file the scene was read from (not a key)
+  DrumSpec drum;
+  ParticleSpec particles;
+  GasSpec gas;
+  ModelsSpec models;
+  WallSpec wall;
+  OperationSpec operation;
+  NumericsSpec numerics;
+  DiagnosticsSpec diagnostics;
+  OutputSpec outputs;
+};
+
+}  // namespace drumcal
