@@ -12,4 +12,6 @@
 
 namespace drumcal::app {
 void register_closures(CLI::App& app);
+void register_check(CLI::App& app);
+void register_keys(CLI::App& app);
 }  // namespace drumcal::app

@@ -6,6 +6,7 @@
 #include <iostream>
 
 #include "commands.hpp"
+#include "scene/input_error.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{
@@ -16,11 +17,16 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "drumcal 0.1.0");
 
   drumcal::app::register_closures(app);
+  drumcal::app::register_check(app);
+  drumcal::app::register_keys(app);
 
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  } catch (const drumcal::InputError& e) {
+    std::cerr << "drumcal: error: " << e.what() << "\n";
+    return 2;
   } catch (const std::exception& e) {
     std::cerr << "drumcal: error: " << e.what() << "\n";
     return 2;

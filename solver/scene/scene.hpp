@@ -9,6 +9,7 @@
 /// Sign convention (physics notes, section 4): positive rpm is counter-clockwise seen from the
 /// front (+z towards the viewer), x horizontal, y up, origin on the drum axis, so the bed climbs
 /// the right-hand wall (x > 0).
+#include <map>
 #include <string>
 #include <vector>
 
@@ -134,9 +135,30 @@ struct OutputSpec {
   bool csv = true;   ///< outputs.csv
 };
 
+/// One entry of the scene's [speed_dependent] table: `key = [v1, v2, ...]`, one value per speed
+/// of SpeedDependentTable::rpm, in the key's file units (degrees for a _deg key).
+struct SpeedDependentValue {
+  std::string key;              ///< a float scene key, e.g. "wall.specularity"
+  std::vector<double> values;   ///< one per listed speed
+  std::string origin;           ///< "file:line" of the array
+  /// Set when the key was overridden explicitly (--set, apply_override, apply_parameter) after
+  /// the file was read: the explicit value then wins and the table no longer touches the key.
+  bool overridden = false;
+};
+
+/// [speed_dependent]: values that change with operation.rpm (study, Table 2, cases 05 and 07).
+/// Kept raw in the Scene so that apply_override("operation.rpm", ...) re-applies it.
+struct SpeedDependentTable {
+  std::vector<double> rpm;                   ///< speed_dependent.rpm
+  std::vector<SpeedDependentValue> values;   ///< every other entry
+  std::string origin;                        ///< "file:line" of the rpm array
+  bool empty() const { return rpm.empty(); }
+};
+
 struct Scene {
   std::string title;       ///< title
   std::string reference;   ///< reference
+  std::string description; ///< description: what this scene is (free text)
   std::string source_file; ///< the file the scene was read from (not a key)
   DrumSpec drum;
   ParticleSpec particles;
@@ -147,6 +169,10 @@ struct Scene {
   NumericsSpec numerics;
   DiagnosticsSpec diagnostics;
   OutputSpec outputs;
+  SpeedDependentTable speed_dependent;  ///< [speed_dependent], applied for operation.rpm
+  /// Where each explicitly set key came from ("file:line" or an override's source); keys left
+  /// at their default are absent. Used by validate_scene to name the line of a cross-field error.
+  std::map<std::string, std::string> key_origin;
 };
 
 }  // namespace drumcal

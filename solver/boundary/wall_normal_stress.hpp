@@ -1,0 +1,18 @@
+#pragma once
+/// \file wall_normal_stress.hpp
+/// N_f, the normal frictional stress of the Johnson-Jackson wall condition, Eq. (26).
+///
+/// The study does not say which stress N_f is. Our interpretation (physics notes, section 3):
+/// for the johnson_jackson frictional model it is that model's frictional pressure p_fr, Eq. (23);
+/// for every other frictional model (proposed, which uses the granular pressure as its frictional
+/// pressure, Eq. 25; schaeffer, whose Eq. 19 is also built on p_s; none) it is the KTGF granular
+/// pressure p_s, Eq. (17), in the wall cell. The solver and `drumcal closures` both call this one
+/// function, so they cannot disagree.
+#include <string>
+
+namespace drumcal {
+
+/// p_fr when friction_model == "johnson_jackson", else p_s [Pa].
+double wall_normal_stress(const std::string& friction_model, double p_s, double p_fr);
+
+}  // namespace drumcal

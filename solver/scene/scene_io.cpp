@@ -1,0 +1,207 @@
+/// Overrides by number, the speed-dependent table, cross-field validation and the TOML writer.
+/// (The TOML reader and text overrides are in scene_toml.cpp, the only file that sees toml++.)
+#include <cmath>
+#include <sstream>
+
+#include "scene/scene_io.hpp"
+
+namespace drumcal {
+namespace {
+
+void pin_key(Scene& scene, const std::string& key, const std::string& source) {
+  for (auto& v : scene.speed_dependent.values)
+    if (v.key == key) v.overridden = true;
+  scene.key_origin[key] = source;
+}
+
+const KeyInfo& require_key(const std::string& key, const std::string& source) {
+  const KeyInfo* k = find_key(key);
+  if (!k)
+    throw InputError(input_location(source, 0, key) + ": unknown key (did you mean '" +
+                     nearest_key(key) + "'?)");
+  return *k;
+}
+
+std::string speeds_text(const std::vector<double>& rpm) {
+  std::string s;
+  for (double r : rpm) s += (s.empty() ? "" : ", ") + format_double(r);
+  return s;
+}
+
+// Index of `rpm` in the table, or -1. Speeds match to 1e-9 relative (they come from text).
+int speed_index(const SpeedDependentTable& t, double rpm) {
+  for (size_t i = 0; i < t.rpm.size(); ++i)
+    if (std::fabs(t.rpm[i] - rpm) <= 1e-9 * std::max(1.0, std::fabs(rpm)))
+      return static_cast<int>(i);
+  return -1;
+}
+
+}  // namespace
+
+// Declared in scene_io.hpp; defined in scene_toml.cpp (it parses the text as a TOML value).
+void apply_override_impl(Scene& scene, const KeyInfo& key, const std::string& value,
+                         const std::string& source);
+
+void apply_speed_dependent(Scene& scene) {
+  const SpeedDependentTable& t = scene.speed_dependent;
+  if (t.empty()) return;
+  const int i = speed_index(t, scene.operation.rpm);
+  if (i < 0) {
+    const auto it = scene.key_origin.find("operation.rpm");
+    const std::string where = it == scene.key_origin.end() ? scene.source_file : it->second;
+    throw InputError(input_location(where, 0, "operation.rpm") + ": " +
+                     format_double(scene.operation.rpm) +
+                     " rpm is not one of the speeds of the [speed_dependent] table at " +
+                     t.origin + " (listed: " + speeds_text(t.rpm) + ")");
+  }
+  for (const auto& v : t.values) {
+    if (v.overridden) continue;
+    const KeyInfo* k = find_key(v.key);
+    if (!k || k->type != KeyType::kFloat)
+      throw InputError(input_location(v.origin, 0, "speed_dependent." + v.key) +
+                       ": not a float scene key");
+    if (v.values.size() != t.rpm.size())
+      throw InputError(input_location(v.origin, 0, "speed_dependent." + v.key) + ": " +
+                       std::to_string(v.values.size()) + " values for " +
+                       std::to_string(t.rpm.size()) + " speeds (" + speeds_text(t.rpm) + ")");
+    assign_key(scene, *k, KeyValue::of_float(v.values[static_cast<size_t>(i)]), v.origin);
+    scene.key_origin[v.key] = v.origin;
+  }
+}
+
+void apply_override(Scene& scene, const std::string& key, const std::string& value,
+                    const std::string& source) {
+  const KeyInfo& k = require_key(key, source);
+  apply_override_impl(scene, k, value, source);
+  pin_key(scene, key, source);
+  if (key == "operation.rpm") apply_speed_dependent(scene);
+}
+
+void apply_parameter(Scene& scene, const std::string& key, double value,
+                     const std::string& source) {
+  const KeyInfo& k = require_key(key, source);
+  if (k.type != KeyType::kFloat && k.type != KeyType::kInt)
+    throw InputError(input_location(source, 0, key) + ": a " + k.type_name() +
+                     " key cannot take the number " + format_double(value) +
+                     " (allowed: " + k.range_text() + ")");
+  assign_key(scene, k, KeyValue::of_float(value), source);
+  pin_key(scene, key, source);
+  if (key == "operation.rpm") apply_speed_dependent(scene);
+}
+
+void apply_set(Scene& scene, const std::string& kv) {
+  const auto eq = kv.find('=');
+  if (eq == std::string::npos || eq == 0)
+    throw InputError("--set '" + kv + "': expected KEY=VALUE, e.g. --set models.friction.k_lo=0.4");
+  auto trim = [](std::string s) {
+    const auto a = s.find_first_not_of(" \t");
+    const auto b = s.find_last_not_of(" \t");
+    return a == std::string::npos ? std::string() : s.substr(a, b - a + 1);
+  };
+  const std::string key = trim(kv.substr(0, eq));
+  const std::string value = trim(kv.substr(eq + 1));
+  apply_override(scene, key, value, "--set " + key + "=" + value);
+}
+
+void validate_scene(const Scene& s, const std::string& source) {
+  auto where = [&](const std::string& key) {
+    const auto it = s.key_origin.find(key);
+    std::string w = it != s.key_origin.end() ? it->second
+                    : !source.empty()         ? source
+                                              : s.source_file;
+    return input_location(w, 0, key) + ": ";
+  };
+  const auto& p = s.particles;
+  const auto& f = s.models.friction;
+  const auto& n = s.numerics;
+  const std::string amax = "particles.alpha_max = " + format_double(p.alpha_max);
+  if (!(p.alpha_init < p.alpha_max))
+    throw InputError(where("particles.alpha_init") + "alpha_init = " + format_double(p.alpha_init) +
+                     " must be < " + amax + " (allowed: (0, alpha_max))");
+  if (!(f.alpha_min < p.alpha_max))
+    throw InputError(where("models.friction.alpha_min") + "alpha_min = " +
+                     format_double(f.alpha_min) + " must be < " + amax +
+                     " (allowed: (0, alpha_max))");
+  if (!(f.alpha_split > 0.0 && f.alpha_split < p.alpha_max))
+    throw InputError(where("models.friction.alpha_split") + "alpha_split = " +
+                     format_double(f.alpha_split) + " must be in (0, alpha_max) with " + amax);
+  if (f.model == "johnson_jackson" && !(n.regularisation.g0_alpha_ratio * p.alpha_max > f.alpha_min))
+    throw InputError(where("numerics.regularisation.g0_alpha_ratio") +
+                     "g0_alpha_ratio * alpha_max = " +
+                     format_double(n.regularisation.g0_alpha_ratio * p.alpha_max) +
+                     " must be > models.friction.alpha_min = " + format_double(f.alpha_min) +
+                     " (the Eq. 23 regularisation starts there)");
+  const double half_r = 0.5 * s.drum.radius();
+  if (!(n.cell_size_m <= half_r))
+    throw InputError(where("numerics.cell_size_m") + "cell_size_m = " +
+                     format_double(n.cell_size_m) + " m must be in (0, drum radius / 2] = (0, " +
+                     format_double(half_r) + "] m");
+  if (n.adaptive_dt && !(n.dt_s <= n.dt_max_s))
+    throw InputError(where("numerics.dt_s") + "dt_s = " + format_double(n.dt_s) +
+                     " s must be <= numerics.dt_max_s = " + format_double(n.dt_max_s) +
+                     " s when numerics.adaptive_dt = true");
+  const double rpm = std::fabs(s.operation.rpm);
+  if (rpm == 0.0 && n.end_time_s <= 0.0)
+    throw InputError(where("numerics.end_time_s") +
+                     "a drum at rest (operation.rpm = 0) needs numerics.end_time_s > 0 "
+                     "(revolutions cannot set the end time)");
+  if (rpm > 0.0) {
+    const double simulated = n.end_time_s > 0.0 ? n.end_time_s * rpm / 60.0 : n.revolutions;
+    if (!(n.average_revolutions <= simulated * (1.0 + 1e-12)))
+      throw InputError(where("numerics.average_revolutions") + "average_revolutions = " +
+                       format_double(n.average_revolutions) +
+                       " must be <= the simulated revolutions = " + format_double(simulated) +
+                       (n.end_time_s > 0.0 ? " (numerics.end_time_s * rpm / 60)"
+                                           : " (numerics.revolutions)"));
+  }
+  const auto& t = s.speed_dependent;
+  for (const auto& v : t.values)
+    if (v.values.size() != t.rpm.size())
+      throw InputError(input_location(v.origin, 0, "speed_dependent." + v.key) + ": " +
+                       std::to_string(v.values.size()) + " values for " +
+                       std::to_string(t.rpm.size()) + " speeds (" + speeds_text(t.rpm) + ")");
+  if (!t.empty() && speed_index(t, s.operation.rpm) < 0)
+    throw InputError(where("operation.rpm") + format_double(s.operation.rpm) +
+                     " rpm is not one of the speeds of the [speed_dependent] table at " +
+                     t.origin + " (listed: " + speeds_text(t.rpm) + ")");
+}
+
+std::string scene_to_toml(const Scene& scene) {
+  std::ostringstream o;
+  o << "# Resolved drumcal scene";
+  if (!scene.source_file.empty()) o << " of " << scene.source_file;
+  o << ": every key, defaults included (drumcal keys documents them).\n";
+  std::string table;
+  for (const auto& k : scene_keys()) {
+    const auto dot = k.path.rfind('.');
+    const std::string prefix = dot == std::string::npos ? "" : k.path.substr(0, dot);
+    const std::string leaf = dot == std::string::npos ? k.path : k.path.substr(dot + 1);
+    if (prefix != table) {
+      o << "\n[" << prefix << "]\n";
+      table = prefix;
+    }
+    o << leaf << " = " << key_value_text(scene, k);
+    if (k.type == KeyType::kFloat || k.type == KeyType::kInt || k.type == KeyType::kEnum)
+      o << "  # " << k.range_text();
+    o << "\n";
+  }
+  const auto& t = scene.speed_dependent;
+  bool any = false;
+  for (const auto& v : t.values) any = any || !v.overridden;
+  if (!t.empty() && any) {
+    o << "\n# From " << t.origin << "; already applied above for operation.rpm = "
+      << format_double(scene.operation.rpm) << ".\n[speed_dependent]\nrpm = [";
+    for (size_t i = 0; i < t.rpm.size(); ++i) o << (i ? ", " : "") << format_double(t.rpm[i]);
+    o << "]\n";
+    for (const auto& v : t.values) {
+      if (v.overridden) continue;
+      o << "\"" << v.key << "\" = [";
+      for (size_t i = 0; i < v.values.size(); ++i)
+        o << (i ? ", " : "") << format_double(v.values[i]);
+      o << "]\n";
+    }
+  }
+  return o.str();
+}
+
+}  // namespace drumcal
