@@ -1,0 +1,391 @@
+#include "engine.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <future>
+#include <limits>
+#include <sstream>
+
+#include "scene/input_error.hpp"
+
+namespace drumcal::inverse {
+
+namespace {
+
+std::string fmt(double v, int prec = 6) {
+  std::ostringstream os;
+  os.precision(prec);
+  os << v;
+  return os.str();
+}
+
+/// Linear interpolation of the simulated profile at r (profile sorted by r_over_R). Returns NaN
+/// outside its range (with a 1e-9 tolerance).
+double interpolate(const std::vector<ProfileSample>& p, double r) {
+  if (p.empty()) return std::numeric_limits<double>::quiet_NaN();
+  if (r < p.front().r_over_R - 1e-9 || r > p.back().r_over_R + 1e-9)
+    return std::numeric_limits<double>::quiet_NaN();
+  if (p.size() == 1) return p.front().u_t;
+  auto it = std::lower_bound(p.begin(), p.end(), r,
+                             [](const ProfileSample& s, double v) { return s.r_over_R < v; });
+  if (it == p.begin()) return it->u_t;
+  if (it == p.end()) return p.back().u_t;
+  const auto& b = *it;
+  const auto& a = *(it - 1);
+  const double t = (r - a.r_over_R) / (b.r_over_R - a.r_over_R);
+  return a.u_t + t * (b.u_t - a.u_t);
+}
+
+}  // namespace
+
+struct Engine::CaseEntry {
+  std::shared_future<CaseResult> result;
+  std::vector<double> sub;  ///< scaled values of the unknowns this case depends on
+  bool done = false;
+  std::shared_ptr<const SolverState> state;
+};
+
+Engine::Engine(const ForwardModel& model, Fidelity fidelity, const Targets& targets,
+               const FitSpec& spec, const ParameterSpace& space, int threads)
+    : model_(model), fidelity_(std::move(fidelity)), space_(space),
+      w_angle_(spec.weight_angle), w_profile_(spec.weight_profile),
+      w_al_(spec.weight_active_layer), threads_(std::max(1, threads)),
+      start_(std::chrono::steady_clock::now()) {
+  const std::string where = input_location(spec.file, 0, "targets.speeds");
+  for (double rpm : space_.speeds()) speed_targets_.push_back(&targets.at(rpm, where));
+  const auto keys = model_.parameter_keys();
+  if (!keys.empty()) {
+    for (const auto& p : spec.parameters) {
+      if (std::find(keys.begin(), keys.end(), p.key) == keys.end()) {
+        std::string list;
+        for (const auto& k : keys) list += (list.empty() ? "" : ", ") + k;
+        throw InputError(input_location(spec.file, p.line, "parameter.key") + ": '" + p.key +
+                         "' is not a parameter of model " + model_.name() + " (allowed: " + list +
+                         ")");
+      }
+    }
+  }
+  for (size_t s = 0; s < speed_targets_.size(); ++s) {
+    const SpeedTarget* st = speed_targets_[s];
+    const double rpm = space_.speeds()[s];  // exactly the speed the cases carry
+    const std::string tag = "@" + fmt(rpm) + "rpm";
+    if (w_angle_ > 0)
+      info_.push_back({"angle" + tag, "angle", rpm, 0, st->angle_deg, st->angle_sigma_deg,
+                       w_angle_});
+    if (w_profile_ > 0)
+      for (const auto& p : st->profile)
+        info_.push_back({"profile" + tag + "[r/R=" + fmt(p.r_over_R, 4) + "]", "profile", rpm,
+                         p.r_over_R, p.u_t, p.sigma, w_profile_});
+    if (w_al_ > 0 && st->active_layer_m) {
+      if (!st->active_layer_sigma_m)
+        throw InputError(input_location(targets.file, st->line, "active_layer_sigma_m") +
+                         ": needed because the fit weights the active layer (" + spec.file +
+                         ": weights.active_layer > 0)");
+      info_.push_back({"active_layer" + tag, "active_layer", rpm, 0, *st->active_layer_m,
+                       *st->active_layer_sigma_m, w_al_});
+    }
+  }
+  if (info_.empty())
+    throw InputError(input_location(spec.file, 0, "weights") +
+                     ": no residuals: the targets have no terms with a positive weight");
+  done_by_speed_.resize(space_.speeds().size());
+}
+
+long Engine::points() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return static_cast<long>(history_.size());
+}
+
+long Engine::failed_points() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return failed_;
+}
+
+std::vector<Engine::EvalPtr> Engine::history() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return history_;
+}
+
+Engine::EvalPtr Engine::best() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return best_;
+}
+
+double Engine::worst_ok_misfit() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return worst_ok_;
+}
+
+double Engine::elapsed_s() const {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+}
+
+std::shared_ptr<Engine::CaseEntry> Engine::find_warm_start_locked(
+    size_t speed, const std::vector<double>& sub) const {
+  std::shared_ptr<CaseEntry> best;
+  double best_d = std::numeric_limits<double>::infinity();
+  for (const auto& e : done_by_speed_[speed]) {
+    if (!e->state) continue;
+    double d = 0;
+    for (size_t i = 0; i < sub.size(); ++i) d += (e->sub[i] - sub[i]) * (e->sub[i] - sub[i]);
+    if (d < best_d) {
+      best_d = d;
+      best = e;
+    }
+  }
+  return best;
+}
+
+void Engine::residuals_for(PointEvaluation& pe) const {
+  pe.residuals.clear();
+  pe.residuals.reserve(info_.size());
+  size_t k = 0;
+  for (size_t s = 0; s < pe.cases.size(); ++s) {
+    auto& c = pe.cases[s];
+    std::vector<ProfileSample> prof = c.profile;
+    std::sort(prof.begin(), prof.end(),
+              [](const ProfileSample& a, const ProfileSample& b) { return a.r_over_R < b.r_over_R; });
+    for (; k < info_.size() && info_[k].rpm == c.rpm; ++k) {
+      const auto& ri = info_[k];
+      double sim = 0;
+      if (ri.kind == "angle") sim = c.angle_deg;
+      else if (ri.kind == "active_layer") sim = c.active_layer_m;
+      else sim = interpolate(prof, ri.r_over_R);
+      if (!std::isfinite(sim)) {
+        pe.ok = false;
+        if (ri.kind == "profile" && !prof.empty())
+          pe.reason = fmt(c.rpm) + " rpm: no simulated profile value at r/R = " +
+                      fmt(ri.r_over_R, 4) + " (simulated profile covers [" +
+                      fmt(prof.front().r_over_R, 4) + ", " + fmt(prof.back().r_over_R, 4) + "])";
+        else
+          pe.reason = fmt(c.rpm) + " rpm: simulated " + ri.kind + " is not finite";
+        pe.residuals.clear();
+        return;
+      }
+      pe.residuals.push_back(ri.weight * (sim - ri.target) / ri.sigma);
+    }
+  }
+}
+
+std::vector<Engine::EvalPtr> Engine::evaluate(const std::vector<std::vector<double>>& us,
+                                              const std::string& stage, int threads) {
+  if (threads <= 0) threads = threads_;
+  const size_t ns = space_.speeds().size();
+  std::vector<EvalPtr> out(us.size());
+  // Points new to this call: their case entries (speed order) and the first index asking.
+  struct Pending {
+    size_t first;
+    std::vector<std::shared_ptr<CaseEntry>> entries;
+    std::vector<bool> warm;
+  };
+  std::map<std::vector<double>, Pending> pending;
+  std::vector<Case> to_run;
+  std::vector<std::promise<CaseResult>> promises;
+  std::vector<std::shared_ptr<CaseEntry>> run_entries;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (size_t i = 0; i < us.size(); ++i) {
+      if (us[i].size() != space_.size())
+        throw std::invalid_argument("Engine::evaluate: point of wrong dimension");
+      auto pc = point_cache_.find(us[i]);
+      if (pc != point_cache_.end()) {
+        out[i] = pc->second;
+        ++point_hits_;
+        continue;
+      }
+      if (pending.count(us[i])) {
+        ++point_hits_;
+        continue;
+      }
+      Pending p;
+      p.first = i;
+      for (size_t s = 0; s < ns; ++s) {
+        const double rpm = space_.speeds()[s];
+        auto key = std::make_pair(rpm, space_.point_for_speed(us[i], rpm));
+        auto it = case_cache_.find(key);
+        if (it != case_cache_.end()) {
+          ++case_hits_;
+          p.entries.push_back(it->second);
+          p.warm.push_back(false);
+          continue;
+        }
+        auto e = std::make_shared<CaseEntry>();
+        for (size_t j : space_.indices_for_speed(s)) e->sub.push_back(us[i][j]);
+        Case c;
+        c.rpm = rpm;
+        c.parameters = key.second;
+        if (auto ws = find_warm_start_locked(s, e->sub)) c.warm_start = ws->state;
+        p.warm.push_back(c.warm_start != nullptr);
+        promises.emplace_back();
+        e->result = promises.back().get_future().share();
+        case_cache_.emplace(std::move(key), e);
+        to_run.push_back(std::move(c));
+        run_entries.push_back(e);
+        p.entries.push_back(e);
+      }
+      pending.emplace(us[i], std::move(p));
+    }
+  }
+
+  // Solve the new cases concurrently (ForwardModel::evaluate turns exceptions into ok = false).
+  if (!to_run.empty()) {
+    std::vector<CaseResult> results;
+    try {
+      results = model_.evaluate(to_run, fidelity_, threads);
+    } catch (const std::exception& e) {  // e.g. thread creation failure: never leave waiters
+      results.assign(to_run.size(), CaseResult{});
+      for (size_t k = 0; k < to_run.size(); ++k) {
+        results[k].rpm = to_run[k].rpm;
+        results[k].reason = std::string("evaluation batch failed: ") + e.what();
+      }
+    }
+    case_solves_ += static_cast<long>(to_run.size());
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (size_t k = 0; k < to_run.size(); ++k) {
+      auto& e = run_entries[k];
+      e->state = results[k].state;
+      e->done = true;
+      for (size_t s = 0; s < ns; ++s)
+        if (space_.speeds()[s] == to_run[k].rpm) done_by_speed_[s].push_back(e);
+      promises[k].set_value(std::move(results[k]));
+    }
+  }
+
+  // Assemble the new points (waiting for cases other threads have in flight).
+  for (auto& [u, p] : pending) {
+    auto pe = std::make_shared<PointEvaluation>();
+    pe->stage = stage;
+    pe->u = u;
+    pe->x = space_.to_physical(u);
+    pe->ok = true;
+    for (size_t s = 0; s < ns; ++s) {
+      const CaseResult& r = p.entries[s]->result.get();
+      CaseOutcome c;
+      c.rpm = space_.speeds()[s];
+      c.ok = r.ok;
+      c.reason = r.reason;
+      c.mode = r.mode;
+      c.angle_deg = r.angle_of_repose_deg;
+      c.active_layer_m = r.active_layer_thickness_m;
+      c.profile = r.profile;
+      c.wall_time_s = r.wall_time_s;
+      c.steps = r.steps;
+      c.warm_started = p.warm[s];
+      if (!r.ok && pe->ok) {
+        pe->ok = false;
+        pe->reason = fmt(c.rpm) + " rpm: " + (r.reason.empty() ? "failed (no reason given)" : r.reason);
+      }
+      pe->cases.push_back(std::move(c));
+    }
+    if (pe->ok) residuals_for(*pe);
+    if (pe->ok) {
+      double m = 0;
+      for (double r : pe->residuals) m += r * r;
+      pe->misfit = 0.5 * m;
+      if (!std::isfinite(pe->misfit)) {
+        pe->ok = false;
+        pe->reason = "misfit is not finite";
+      }
+    }
+    if (!pe->ok) {
+      pe->residuals.clear();
+      pe->misfit = std::numeric_limits<double>::infinity();
+    }
+    EvalPtr done;
+    long n_points = 0, n_failed = 0;
+    double best_m = std::numeric_limits<double>::infinity();
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      auto it = point_cache_.find(u);
+      if (it != point_cache_.end()) {
+        done = it->second;  // another thread finished the same point meanwhile
+      } else {
+        pe->index = static_cast<long>(history_.size());
+        pe->time_s = elapsed_s();
+        done = pe;
+        point_cache_.emplace(u, done);
+        history_.push_back(done);
+        if (done->ok) {
+          if (!best_ || done->misfit < best_->misfit) best_ = done;
+          worst_ok_ = std::max(worst_ok_, done->misfit);
+        } else {
+          ++failed_;
+        }
+      }
+      n_points = static_cast<long>(history_.size());
+      n_failed = failed_;
+      if (best_) best_m = best_->misfit;
+    }
+    for (size_t i = 0; i < us.size(); ++i)
+      if (!out[i] && us[i] == u) out[i] = done;
+    if (progress_) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "best misfit %.5g, failed %ld, solves %ld", best_m, n_failed,
+                    case_solves_.load());
+      progress_->update(static_cast<double>(n_points), buf);
+    }
+  }
+  return out;
+}
+
+Engine::EvalPtr Engine::evaluate(const std::vector<double>& u, const std::string& stage,
+                                 int threads) {
+  return evaluate(std::vector<std::vector<double>>{u}, stage, threads).front();
+}
+
+Engine::Jacobian Engine::jacobian(const std::vector<double>& u, double h, const std::string& stage,
+                                  int threads) {
+  const size_t n = u.size();
+  std::vector<std::vector<double>> pts;
+  pts.push_back(u);
+  std::vector<double> up(n), dn(n);
+  for (size_t j = 0; j < n; ++j) {
+    up[j] = std::min(u[j] + h, 1.0);
+    dn[j] = std::max(u[j] - h, 0.0);
+    auto p = u;
+    p[j] = up[j];
+    pts.push_back(p);
+    p[j] = dn[j];
+    pts.push_back(p);
+  }
+  const auto ev = evaluate(pts, stage, threads);
+  Jacobian jac;
+  const auto& c = ev[0];
+  if (!c->ok) {
+    jac.reason = "centre point failed: " + c->reason;
+    return jac;
+  }
+  const Eigen::Index m = static_cast<Eigen::Index>(c->residuals.size());
+  jac.r = Eigen::Map<const Eigen::VectorXd>(c->residuals.data(), m);
+  jac.J = Eigen::MatrixXd::Zero(m, static_cast<Eigen::Index>(n));
+  for (size_t j = 0; j < n; ++j) {
+    const auto& a = ev[1 + 2 * j];
+    const auto& b = ev[2 + 2 * j];
+    const double ua = up[j], ub = dn[j];
+    const double* ra = nullptr;
+    const double* rb = nullptr;
+    double xa = ua, xb = ub;
+    if (a->ok && ua > u[j]) ra = a->residuals.data();
+    if (b->ok && ub < u[j]) rb = b->residuals.data();
+    // One side missing (at a bound or failed): use the centre instead (first order).
+    if (!ra) {
+      ra = c->residuals.data();
+      xa = u[j];
+    }
+    if (!rb) {
+      rb = c->residuals.data();
+      xb = u[j];
+    }
+    if (xa - xb <= 0) {
+      ++jac.failed_columns;
+      continue;
+    }
+    if (xa == u[j] || xb == u[j]) ++jac.one_sided_columns;
+    for (Eigen::Index i = 0; i < m; ++i) jac.J(i, static_cast<Eigen::Index>(j)) = (ra[i] - rb[i]) / (xa - xb);
+  }
+  jac.ok = true;
+  return jac;
+}
+
+}  // namespace drumcal::inverse

@@ -1,0 +1,146 @@
+#pragma once
+/// \file engine.hpp
+/// The evaluation engine between the optimisers and a ForwardModel.
+///
+///  - Residual: for each speed s and each term, r = w (sim - target) / sigma:
+///      angle of repose                     "angle@<rpm>rpm"
+///      each target profile point           "profile@<rpm>rpm[r/R=<r>]" (the simulated profile is
+///                                          linearly interpolated to the target r/R)
+///      active layer (if its weight > 0)    "active_layer@<rpm>rpm"
+///    misfit = 0.5 * sum r^2 (the Ceres cost). Terms of weight 0 are left out.
+///  - Concurrency: a batch of parameter points becomes one batch of Cases (points x speeds) for
+///    ForwardModel::evaluate on `threads` threads; batches from several threads (multistart) may
+///    run at once.
+///  - Cache: each Case is cached by (rpm, exact scene-key parameter point), so a point is never
+///    solved twice and a finite-difference column of a per-speed parameter re-solves only its own
+///    speed. Points are also cached by their exact scaled vector. Concurrent requests for a case
+///    already in flight wait for it instead of solving it again.
+///  - Warm start: a new case gets the CaseResult::state of the nearest (Euclidean distance in
+///    the scaled parameters it depends on) earlier finished case of the same speed.
+///  - Failure: a case with ok = false (or an exception) makes the point failed, with its reason
+///    ("20 rpm: <reason>"); the point's misfit is +inf. Never thrown.
+///  - History: every distinct point, in order of completion, with time, outputs and status.
+#include <Eigen/Dense>
+
+#include <atomic>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "fit_spec.hpp"
+#include "forward/forward_model.hpp"
+#include "output/progress.hpp"
+#include "parameter_space.hpp"
+#include "targets.hpp"
+
+namespace drumcal::inverse {
+
+struct CaseOutcome {
+  double rpm = 0;
+  bool ok = false;
+  std::string reason;
+  std::string mode;
+  double angle_deg = 0;
+  double active_layer_m = 0;
+  std::vector<ProfileSample> profile;
+  double wall_time_s = 0;
+  long steps = 0;
+  bool warm_started = false;
+};
+
+struct PointEvaluation {
+  long index = -1;     ///< order of completion (0-based)
+  double time_s = 0;   ///< seconds since the engine started, at completion
+  std::string stage;   ///< who asked (optimiser, start, "jacobian", ...)
+  std::vector<double> u, x;  ///< scaled and physical parameters
+  std::vector<CaseOutcome> cases;  ///< in speed order
+  bool ok = false;
+  std::string reason;
+  std::vector<double> residuals;  ///< empty when failed
+  double misfit = 0;              ///< 0.5 sum r^2; +inf when failed
+};
+
+struct ResidualInfo {
+  std::string name;
+  std::string kind;  ///< "angle", "profile", "active_layer"
+  double rpm = 0;
+  double r_over_R = 0;  ///< profile points only
+  double target = 0, sigma = 0, weight = 0;
+};
+
+class Engine {
+ public:
+  using EvalPtr = std::shared_ptr<const PointEvaluation>;
+
+  /// Validates that every speed has a target and every parameter key is one the model accepts
+  /// (InputError otherwise). The model, targets and space must outlive the engine.
+  Engine(const ForwardModel& model, Fidelity fidelity, const Targets& targets, const FitSpec& spec,
+         const ParameterSpace& space, int threads);
+
+  /// Evaluates points concurrently (order preserved). Never throws for a failed model case.
+  std::vector<EvalPtr> evaluate(const std::vector<std::vector<double>>& us,
+                                const std::string& stage, int threads = 0);
+  EvalPtr evaluate(const std::vector<double>& u, const std::string& stage, int threads = 0);
+
+  /// Jacobian of the residuals with respect to the scaled parameters by central differences of
+  /// half-width h (one-sided at a bound, where the stencil would leave [0,1], or where one side
+  /// fails); the 2n+1 points are evaluated as one concurrent batch.
+  struct Jacobian {
+    bool ok = false;
+    std::string reason;
+    Eigen::MatrixXd J;
+    Eigen::VectorXd r;
+    int one_sided_columns = 0;
+    int failed_columns = 0;  ///< columns set to zero because both sides failed
+  };
+  Jacobian jacobian(const std::vector<double>& u, double h, const std::string& stage,
+                    int threads = 0);
+
+  const std::vector<ResidualInfo>& residual_info() const { return info_; }
+  size_t residual_count() const { return info_.size(); }
+  const ParameterSpace& space() const { return space_; }
+  const std::vector<const SpeedTarget*>& speed_targets() const { return speed_targets_; }
+  int threads() const { return threads_; }
+
+  long points() const;            ///< distinct points evaluated
+  long case_solves() const { return case_solves_.load(); }
+  long case_cache_hits() const { return case_hits_.load(); }
+  long point_cache_hits() const { return point_hits_.load(); }
+  long failed_points() const;
+  std::vector<EvalPtr> history() const;
+  EvalPtr best() const;  ///< best ok point so far (null if none)
+  double worst_ok_misfit() const;
+  double elapsed_s() const;
+
+  /// Progress line updated after each point (may be null). Not owned.
+  void set_progress(ProgressLine* p) { progress_ = p; }
+
+ private:
+  struct CaseEntry;
+  std::shared_ptr<CaseEntry> find_warm_start_locked(size_t speed, const std::vector<double>& sub) const;
+  void residuals_for(PointEvaluation& pe) const;
+
+  const ForwardModel& model_;
+  Fidelity fidelity_;
+  const ParameterSpace& space_;
+  std::vector<const SpeedTarget*> speed_targets_;
+  std::vector<ResidualInfo> info_;
+  double w_angle_, w_profile_, w_al_;
+  int threads_;
+
+  mutable std::mutex mutex_;
+  std::map<std::pair<double, ParameterPoint>, std::shared_ptr<CaseEntry>> case_cache_;
+  std::vector<std::vector<std::shared_ptr<CaseEntry>>> done_by_speed_;
+  std::map<std::vector<double>, EvalPtr> point_cache_;
+  std::vector<EvalPtr> history_;
+  EvalPtr best_;
+  double worst_ok_ = 0;
+  long failed_ = 0;
+  std::atomic<long> case_solves_{0}, case_hits_{0}, point_hits_{0};
+  ProgressLine* progress_ = nullptr;
+  std::chrono::steady_clock::time_point start_;
+};
+
+}  // namespace drumcal::inverse

@@ -1,0 +1,282 @@
+#include "fit.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <random>
+#include <sstream>
+#include <thread>
+
+#include "output/progress.hpp"
+
+namespace drumcal::inverse {
+
+namespace {
+
+std::string fmt(double v, int prec = 3) {
+  std::ostringstream os;
+  os.precision(prec);
+  os << v;
+  return os.str();
+}
+
+}  // namespace
+
+bool is_global_optimizer(const std::string& c) {
+  return c == "direct_l" || c == "crs2_lm" || c == "isres" || c == "mlsl_lds";
+}
+
+std::vector<std::vector<double>> multistart_design(size_t n, size_t count, const std::string& kind,
+                                                   unsigned seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  std::vector<std::vector<double>> pts(count, std::vector<double>(n));
+  if (kind == "random") {
+    for (auto& p : pts)
+      for (double& v : p) v = uni(rng);
+    return pts;
+  }
+  // Latin hypercube: each coordinate takes each of the `count` strata exactly once.
+  for (size_t j = 0; j < n; ++j) {
+    std::vector<size_t> perm(count);
+    std::iota(perm.begin(), perm.end(), size_t{0});
+    std::shuffle(perm.begin(), perm.end(), rng);
+    for (size_t k = 0; k < count; ++k)
+      pts[k][j] = (static_cast<double>(perm[k]) + uni(rng)) / static_cast<double>(count);
+  }
+  return pts;
+}
+
+Identifiability identifiability_from_jacobian(const ParameterSpace& space,
+                                              const std::vector<double>& u,
+                                              const Eigen::MatrixXd& J, const Eigen::VectorXd& r,
+                                              double flag_ratio) {
+  Identifiability id;
+  const Eigen::Index n = J.cols();
+  const Eigen::Index m = J.rows();
+  id.jacobian = J;
+  id.dof = static_cast<int>(m - n);
+  const double misfit = 0.5 * r.squaredNorm();
+  id.reduced_chi2 = m > n ? 2.0 * misfit / static_cast<double>(m - n)
+                          : std::numeric_limits<double>::quiet_NaN();
+
+  // SVD of the scaled Jacobian (Eigen): the singular values and the parameter combinations.
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(J, Eigen::ComputeFullV);
+  const Eigen::VectorXd s = svd.singularValues();
+  const double smax = s.size() ? s(0) : 0.0;
+  id.poorly_determined_parameter.assign(static_cast<size_t>(n), false);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    Combination c;
+    c.singular_value = i < s.size() ? s(i) : 0.0;
+    c.ratio = smax > 0 ? c.singular_value / smax : 0.0;
+    Eigen::VectorXd v = svd.matrixV().col(i);
+    // Sign convention: the largest component positive.
+    Eigen::Index imax = 0;
+    v.cwiseAbs().maxCoeff(&imax);
+    if (v(imax) < 0) v = -v;
+    c.vector.assign(v.data(), v.data() + n);
+    std::vector<Eigen::Index> order(static_cast<size_t>(n));
+    std::iota(order.begin(), order.end(), Eigen::Index{0});
+    std::sort(order.begin(), order.end(),
+              [&](Eigen::Index a, Eigen::Index b) { return std::fabs(v(a)) > std::fabs(v(b)); });
+    for (Eigen::Index k : order) {
+      if (std::fabs(v(k)) < 0.1 && !c.text.empty()) continue;
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%+.2f ", v(k));
+      c.text += (c.text.empty() ? "" : " ") + std::string(buf) + space[static_cast<size_t>(k)].label();
+    }
+    c.poorly_determined = !(c.ratio >= flag_ratio);
+    if (c.poorly_determined) {
+      for (Eigen::Index k = 0; k < n; ++k)
+        if (std::fabs(v(k)) > 0.3) id.poorly_determined_parameter[static_cast<size_t>(k)] = true;
+      if (c.ratio < 1e-10) {
+        id.rank_deficient = true;
+        id.flags.push_back("NOT DETERMINED: the targets do not constrain the combination [" +
+                           c.text + "] (scaled units) at all (singular value ratio " +
+                           fmt(c.ratio, 2) + "): only the orthogonal combinations are fitted.");
+      } else {
+        id.flags.push_back(
+            "POORLY DETERMINED: the combination [" + c.text +
+            "] (scaled units) has singular value ratio " + fmt(c.ratio, 2) + " < " +
+            fmt(flag_ratio, 2) + ": moving " + fmt(1.0 / c.singular_value, 3) +
+            " (fraction of the bounds' range) along it raises the misfit by only 0.5.");
+      }
+    }
+    id.combinations.push_back(std::move(c));
+  }
+
+  // Covariance of the scaled parameters: ceres::Covariance, Eigen pseudo-inverse as fallback.
+  std::string msg;
+  Eigen::MatrixXd cu;
+  if (ceres_covariance(J, r, &cu, &msg)) {
+    id.covariance_method = msg;
+  } else {
+    Eigen::VectorXd inv2 = Eigen::VectorXd::Zero(n);
+    for (Eigen::Index i = 0; i < std::min<Eigen::Index>(n, s.size()); ++i)
+      if (smax > 0 && s(i) / smax > 1e-7) inv2(i) = 1.0 / (s(i) * s(i));
+    cu = svd.matrixV() * inv2.asDiagonal() * svd.matrixV().transpose();
+    id.covariance_method = msg + "; Eigen SVD pseudo-inverse used instead";
+  }
+  if (id.rank_deficient)
+    id.covariance_method += " [rank-deficient: pseudo-inverse, so the standard deviations are "
+                            "lower bounds; the variance along the NOT DETERMINED combination is "
+                            "unbounded]";
+  id.covariance_scaled = cu;
+  Eigen::VectorXd d(n);
+  for (Eigen::Index i = 0; i < n; ++i) d(i) = space[static_cast<size_t>(i)].dx_du(u[static_cast<size_t>(i)]);
+  id.covariance = d.asDiagonal() * cu * d.asDiagonal();
+  id.std = id.covariance.diagonal().cwiseMax(0.0).cwiseSqrt();
+  id.correlation = Eigen::MatrixXd::Zero(n, n);
+  for (Eigen::Index i = 0; i < n; ++i)
+    for (Eigen::Index j = 0; j < n; ++j) {
+      const double den = std::sqrt(std::max(0.0, cu(i, i) * cu(j, j)));
+      id.correlation(i, j) = den > 0 ? cu(i, j) / den : (i == j ? 1.0 : 0.0);
+    }
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const auto& p = space[static_cast<size_t>(i)];
+    const double ui = u[static_cast<size_t>(i)];
+    if (ui <= 1e-6 || ui >= 1 - 1e-6)
+      id.flags.push_back(p.label() + " is at its " + (ui <= 1e-6 ? "lower" : "upper") +
+                         " bound: the optimum may lie outside the bounds; the covariance treats "
+                         "it as free.");
+    if (!id.poorly_determined_parameter[static_cast<size_t>(i)] && std::sqrt(cu(i, i)) > 0.5)
+      id.flags.push_back(p.label() + ": standard deviation is more than half its bounds' range.");
+    for (Eigen::Index j = i + 1; j < n; ++j)
+      if (std::fabs(id.correlation(i, j)) > 0.95)
+        id.flags.push_back(p.label() + " and " + space[static_cast<size_t>(j)].label() +
+                           " are strongly correlated (" + fmt(id.correlation(i, j), 3) + ").");
+  }
+  id.ok = true;
+  return id;
+}
+
+Identifiability analyse_identifiability(Engine& engine, const std::vector<double>& u, double h,
+                                        double flag_ratio, int threads) {
+  const auto jac = engine.jacobian(u, h, "covariance", threads);
+  if (!jac.ok) {
+    Identifiability id;
+    id.message = "Jacobian at the optimum failed: " + jac.reason;
+    return id;
+  }
+  Identifiability id = identifiability_from_jacobian(engine.space(), u, jac.J, jac.r, flag_ratio);
+  id.one_sided_columns = jac.one_sided_columns;
+  id.failed_columns = jac.failed_columns;
+  if (jac.failed_columns > 0)
+    id.flags.push_back(std::to_string(jac.failed_columns) +
+                       " Jacobian column(s) set to zero: both finite-difference points failed.");
+  return id;
+}
+
+FitResult run_fit(const FitSpec& spec_in, const Targets& targets, const ForwardModel& model,
+                  const FitRunOptions& ro) {
+  FitSpec spec = spec_in;
+  if (!ro.optimizer.empty()) spec.optimizer.name = canonical_optimizer_name(ro.optimizer);
+  const OptimizerOptions& opt = spec.optimizer;
+  ParameterSpace space(spec);
+  Engine engine(model, spec.fidelity, targets, spec, space, spec.threads);
+  ProgressLine progress("fit " + opt.name, opt.max_evaluations, "points");
+  progress.set_enabled(ro.progress);
+  engine.set_progress(&progress);
+
+  FitResult res;
+  res.optimizer = opt.name;
+  res.model_name = model.name();
+  res.parameters = space.parameters();
+  res.residual_info = engine.residual_info();
+  res.threads = spec.threads;
+
+  // 1. Start points: the spec's start, then a seeded design (local optimisers only).
+  std::vector<std::vector<double>> starts = {space.start_scaled()};
+  const bool global = is_global_optimizer(opt.name);
+  if (!global && opt.multistart > 1) {
+    auto more = multistart_design(space.size(), static_cast<size_t>(opt.multistart - 1),
+                                  opt.multistart_design, opt.seed);
+    starts.insert(starts.end(), more.begin(), more.end());
+  }
+  // Evaluate all starts as one concurrent batch (gives the initial misfit, fills the cache).
+  const auto start_evals = engine.evaluate(starts, "start");
+  res.start = start_evals.front();
+  res.initial_misfit = res.start->misfit;
+
+  // 2. Optimiser runs, concurrent over starts; threads split between concurrent runs.
+  const long budget = std::max<long>(1, opt.max_evaluations / static_cast<long>(starts.size()));
+  const int concurrent = std::max(1, std::min<int>(spec.threads, static_cast<int>(starts.size())));
+  const int per_run_threads = std::max(1, spec.threads / concurrent);
+  res.runs.resize(starts.size());
+  std::atomic<size_t> next{0};
+  auto worker = [&] {
+    for (size_t k = next++; k < starts.size(); k = next++) {
+      const std::string stage = opt.name + " start " + std::to_string(k);
+      if (!start_evals[k]->ok && !global) {
+        // A local optimiser cannot start from a failed point: record and move on.
+        LocalRun r;
+        r.optimizer = opt.name;
+        r.stage = stage;
+        r.u0 = r.u = starts[k];
+        r.misfit = std::numeric_limits<double>::infinity();
+        r.status = "failed";
+        r.message = "start point failed: " + start_evals[k]->reason;
+        res.runs[k] = r;
+        continue;
+      }
+      try {
+        res.runs[k] = is_ceres_optimizer(opt.name)
+                          ? run_ceres(engine, starts[k], opt, budget, stage, per_run_threads)
+                          : run_nlopt(engine, starts[k], opt, budget, stage, per_run_threads);
+      } catch (const std::exception& e) {  // an optimiser error is a failed run, not a crash
+        LocalRun r;
+        r.optimizer = opt.name;
+        r.stage = stage;
+        r.u0 = r.u = starts[k];
+        r.misfit = std::numeric_limits<double>::infinity();
+        r.status = "failed";
+        r.message = e.what();
+        res.runs[k] = r;
+      }
+    }
+  };
+  if (concurrent == 1) {
+    worker();
+  } else {
+    std::vector<std::thread> pool;
+    for (int t = 0; t < concurrent; ++t) pool.emplace_back(worker);
+    for (auto& t : pool) t.join();
+  }
+
+  // 3. The best point evaluated, and the status of the run that got closest to it.
+  res.best = engine.best();
+  const LocalRun* best_run = nullptr;
+  for (const auto& r : res.runs)
+    if (!best_run || r.misfit < best_run->misfit) best_run = &r;
+  if (!res.best) {
+    res.status = "failed";
+    res.message = "no successful evaluation";
+    if (best_run) res.message += "; " + best_run->message;
+    res.u = starts.front();
+    res.x = space.to_physical(res.u);
+    res.misfit = std::numeric_limits<double>::infinity();
+  } else {
+    res.u = res.best->u;
+    res.x = res.best->x;
+    res.misfit = res.best->misfit;
+    res.status = best_run ? best_run->status : "failed";
+    res.message = best_run ? best_run->message : "";
+    if (res.status == "failed") res.status = "stopped";  // a usable point exists
+    // 4. How well determined, at the best point.
+    const double h = opt.covariance_fd_step > 0 ? opt.covariance_fd_step : opt.fd_step;
+    res.ident = analyse_identifiability(engine, res.u, h, opt.svd_flag_ratio, spec.threads);
+  }
+  progress.finish("best misfit " + fmt(res.misfit, 6));
+  res.history = engine.history();
+  res.points = engine.points();
+  res.case_solves = engine.case_solves();
+  res.case_cache_hits = engine.case_cache_hits();
+  res.point_cache_hits = engine.point_cache_hits();
+  res.failed_points = engine.failed_points();
+  res.wall_time_s = engine.elapsed_s();
+  return res;
+}
+
+}  // namespace drumcal::inverse

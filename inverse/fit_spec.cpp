@@ -1,0 +1,345 @@
+#include "fit_spec.hpp"
+
+#include <toml++/toml.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include "analytic_models.hpp"
+#include "scene/input_error.hpp"
+
+namespace drumcal::inverse {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+int line_of(const toml::node* n) { return n ? static_cast<int>(n->source().begin.line) : 0; }
+
+[[noreturn]] void fail(const std::string& file, int line, const std::string& key,
+                       const std::string& what) {
+  throw InputError(input_location(file, line, key) + ": " + what);
+}
+
+std::string num(double v) {
+  std::ostringstream os;
+  os << v;
+  return os.str();
+}
+
+void check_keys(const toml::table& t, const std::vector<std::string>& allowed,
+                const std::string& file, const std::string& prefix) {
+  for (const auto& [k, v] : t) {
+    if (std::find(allowed.begin(), allowed.end(), std::string(k.str())) == allowed.end()) {
+      std::string list;
+      for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+      fail(file, line_of(&v), prefix + std::string(k.str()), "unknown key (allowed: " + list + ")");
+    }
+  }
+}
+
+double number(const toml::node* n, const std::string& file, const std::string& key) {
+  auto v = n ? n->value<double>() : std::nullopt;
+  if (!v || !std::isfinite(*v)) fail(file, line_of(n), key, "must be a finite number");
+  return *v;
+}
+
+int integer(const toml::node* n, const std::string& file, const std::string& key, int lo, int hi) {
+  auto v = n ? n->value<int64_t>() : std::nullopt;
+  if (!v || *v < lo || *v > hi)
+    fail(file, line_of(n), key,
+         "must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+  return static_cast<int>(*v);
+}
+
+std::string string(const toml::node* n, const std::string& file, const std::string& key) {
+  auto v = n ? n->value<std::string>() : std::nullopt;
+  if (!v) fail(file, line_of(n), key, "must be a string");
+  return *v;
+}
+
+std::vector<std::pair<std::string, std::string>> override_list(const toml::node* n,
+                                                              const std::string& file,
+                                                              const std::string& key) {
+  std::vector<std::pair<std::string, std::string>> out;
+  const toml::array* a = n->as_array();
+  if (!a) fail(file, line_of(n), key, "must be an array of \"key=value\" strings");
+  for (const auto& el : *a) {
+    auto s = el.value<std::string>();
+    if (!s) fail(file, line_of(&el), key, "entries must be \"key=value\" strings");
+    out.push_back(split_override(*s, input_location(file, line_of(&el), key)));
+  }
+  return out;
+}
+
+std::string resolve(const std::string& base_dir, const std::string& p) {
+  fs::path fp(p);
+  if (fp.is_relative()) fp = fs::path(base_dir) / fp;
+  return fp.lexically_normal().string();
+}
+
+std::string lower(std::string s) {
+  for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+}  // namespace
+
+std::pair<std::string, std::string> split_override(const std::string& kv, const std::string& where) {
+  const auto eq = kv.find('=');
+  if (eq == std::string::npos || eq == 0 || eq + 1 == kv.size())
+    throw InputError(where + ": '" + kv + "' must have the form key=value");
+  return {kv.substr(0, eq), kv.substr(eq + 1)};
+}
+
+const std::vector<std::string>& optimizer_names() {
+  static const std::vector<std::string> names = {
+      "ceres_lm", "ceres_dogleg", "bobyqa", "cobyla", "sbplx",
+      "direct_l", "crs2_lm",      "isres",  "mlsl_lds"};
+  return names;
+}
+
+bool is_ceres_optimizer(const std::string& canonical) {
+  return canonical == "ceres_lm" || canonical == "ceres_dogleg";
+}
+
+std::string canonical_optimizer_name(const std::string& name) {
+  const std::string n = lower(name);
+  static const std::vector<std::pair<std::string, std::string>> aliases = {
+      {"ceres_levenberg_marquardt", "ceres_lm"}, {"lm", "ceres_lm"},
+      {"levenberg_marquardt", "ceres_lm"},       {"dogleg", "ceres_dogleg"},
+      {"ln_bobyqa", "bobyqa"},                   {"ln_cobyla", "cobyla"},
+      {"ln_sbplx", "sbplx"},                     {"gn_direct_l", "direct_l"},
+      {"gn_crs2_lm", "crs2_lm"},                 {"gn_isres", "isres"},
+      {"g_mlsl_lds", "mlsl_lds"}};
+  for (const auto& c : optimizer_names())
+    if (c == n) return c;
+  for (const auto& [a, c] : aliases)
+    if (a == n) return c;
+  std::string list;
+  for (const auto& c : optimizer_names()) list += (list.empty() ? "" : ", ") + c;
+  throw std::invalid_argument("unknown optimizer '" + name + "' (allowed: " + list + ")");
+}
+
+FitSpec parse_fit_spec(const std::string& text, const std::string& file,
+                       const std::string& base_dir) {
+  toml::table root;
+  try {
+    root = toml::parse(text, file);
+  } catch (const toml::parse_error& e) {
+    throw InputError(input_location(file, static_cast<int>(e.source().begin.line), "") +
+                     ": TOML syntax error: " + std::string(e.description()));
+  }
+  check_keys(root,
+             {"title", "threads", "model", "targets", "weights", "parameter", "optimizer",
+              "fidelity"},
+             file, "");
+  FitSpec s;
+  s.file = file;
+  if (auto n = root.get("title")) s.title = string(n, file, "title");
+  if (auto n = root.get("threads")) s.threads = integer(n, file, "threads", 1, 1024);
+
+  // [model]
+  const toml::table* m = root["model"].as_table();
+  if (!m) fail(file, 0, "model", "missing: a [model] table with name is required");
+  check_keys(*m, {"name", "base_scene", "overrides"}, file, "model.");
+  s.model = string(m->get("name"), file, "model.name");
+  {
+    std::vector<std::string> valid = {"drum"};
+    for (const auto& a : analytic_model_names()) valid.push_back(a);
+    if (std::find(valid.begin(), valid.end(), s.model) == valid.end()) {
+      std::string list;
+      for (const auto& v : valid) list += (list.empty() ? "" : ", ") + v;
+      fail(file, line_of(m->get("name")), "model.name",
+           "unknown model '" + s.model + "' (allowed: " + list + ")");
+    }
+  }
+  if (auto n = m->get("base_scene")) s.base_scene = resolve(base_dir, string(n, file, "model.base_scene"));
+  if (s.model == "drum" && s.base_scene.empty())
+    fail(file, line_of(m), "model.base_scene", "required when model.name = \"drum\"");
+  if (auto n = m->get("overrides")) s.model_overrides = override_list(n, file, "model.overrides");
+
+  // [targets]
+  const toml::table* t = root["targets"].as_table();
+  if (!t) fail(file, 0, "targets", "missing: a [targets] table with file and speeds is required");
+  check_keys(*t, {"file", "speeds"}, file, "targets.");
+  s.targets_file = resolve(base_dir, string(t->get("file"), file, "targets.file"));
+  const toml::array* sp = t->get("speeds") ? t->get("speeds")->as_array() : nullptr;
+  if (!sp || sp->empty())
+    fail(file, line_of(t), "targets.speeds", "must be a non-empty array of speeds in rpm");
+  for (const auto& el : *sp) {
+    const double rpm = number(&el, file, "targets.speeds");
+    if (!(rpm > 0)) fail(file, line_of(&el), "targets.speeds", "speeds must be > 0 rpm");
+    for (double o : s.speeds)
+      if (std::fabs(o - rpm) < 1e-9)
+        fail(file, line_of(&el), "targets.speeds", "speed " + num(rpm) + " rpm is listed twice");
+    s.speeds.push_back(rpm);
+  }
+
+  // [weights]
+  if (const toml::table* w = root["weights"].as_table()) {
+    check_keys(*w, {"angle", "profile", "active_layer"}, file, "weights.");
+    auto get = [&](const char* k, double& dst) {
+      if (auto n = w->get(k)) {
+        dst = number(n, file, std::string("weights.") + k);
+        if (dst < 0)
+          fail(file, line_of(n), std::string("weights.") + k, "must be >= 0 (allowed: [0, inf))");
+      }
+    };
+    get("angle", s.weight_angle);
+    get("profile", s.weight_profile);
+    get("active_layer", s.weight_active_layer);
+    if (s.weight_angle + s.weight_profile + s.weight_active_layer <= 0)
+      fail(file, line_of(w), "weights", "at least one weight must be > 0");
+  }
+
+  // [[parameter]]
+  const toml::array* ps = root["parameter"].as_array();
+  if (!ps || ps->empty())
+    fail(file, 0, "parameter", "missing: at least one [[parameter]] table is required");
+  for (size_t i = 0; i < ps->size(); ++i) {
+    const toml::table* pt = (*ps)[i].as_table();
+    const std::string pre = "parameter[" + std::to_string(i) + "].";
+    if (!pt) fail(file, line_of(&(*ps)[i]), "parameter", "must be [[parameter]] tables");
+    check_keys(*pt, {"key", "bounds", "scale", "start", "shared", "per_speed"}, file, pre);
+    ParameterSpec p;
+    p.line = line_of(pt);
+    p.key = string(pt->get("key"), file, pre + "key");
+    for (const auto& o : s.parameters)
+      if (o.key == p.key) fail(file, p.line, pre + "key", "parameter '" + p.key + "' appears twice");
+    const toml::node* bn = pt->get("bounds");
+    const toml::array* b = bn ? bn->as_array() : nullptr;
+    if (!b || b->size() != 2) fail(file, line_of(bn ? bn : pt), pre + "bounds", "must be [lo, hi]");
+    p.lo = number(&(*b)[0], file, pre + "bounds");
+    p.hi = number(&(*b)[1], file, pre + "bounds");
+    if (!(p.lo < p.hi))
+      fail(file, line_of(bn), pre + "bounds",
+           "inverted or empty bounds [" + num(p.lo) + ", " + num(p.hi) + "] for '" + p.key +
+               "' (need lo < hi)");
+    if (auto n = pt->get("scale")) {
+      const std::string sc = string(n, file, pre + "scale");
+      if (sc == "linear") p.scale = Scale::kLinear;
+      else if (sc == "log") p.scale = Scale::kLog;
+      else fail(file, line_of(n), pre + "scale", "'" + sc + "' is not allowed (allowed: linear, log)");
+      if (p.scale == Scale::kLog && !(p.lo > 0))
+        fail(file, line_of(n), pre + "scale", "log scale needs bounds > 0, got lo = " + num(p.lo));
+    }
+    const toml::node* sh = pt->get("shared");
+    const toml::node* pps = pt->get("per_speed");
+    bool shared = true;
+    if (sh) {
+      auto v = sh->value<bool>();
+      if (!v) fail(file, line_of(sh), pre + "shared", "must be true or false");
+      shared = *v;
+    }
+    if (pps) {
+      auto v = pps->value<bool>();
+      if (!v) fail(file, line_of(pps), pre + "per_speed", "must be true or false");
+      if (sh && *v == shared)
+        fail(file, line_of(pps), pre + "per_speed", "contradicts shared; give only one of them");
+      shared = !*v;
+    }
+    p.per_speed = !shared;
+    const toml::node* st = pt->get("start");
+    if (!st) fail(file, p.line, pre + "start", "missing (a start value inside the bounds)");
+    if (const toml::array* sa = st->as_array()) {
+      for (const auto& el : *sa) p.start.push_back(number(&el, file, pre + "start"));
+      if (!p.per_speed)
+        fail(file, line_of(st), pre + "start", "a list of starts needs per_speed = true");
+      if (p.start.size() != s.speeds.size())
+        fail(file, line_of(st), pre + "start",
+             "has " + std::to_string(p.start.size()) + " values for " +
+                 std::to_string(s.speeds.size()) + " speeds");
+    } else {
+      p.start.push_back(number(st, file, pre + "start"));
+    }
+    for (double v : p.start)
+      if (!(v >= p.lo && v <= p.hi))
+        fail(file, line_of(st), pre + "start",
+             "start " + num(v) + " is outside the bounds [" + num(p.lo) + ", " + num(p.hi) + "]");
+    s.parameters.push_back(std::move(p));
+  }
+
+  // [optimizer]
+  if (const toml::table* o = root["optimizer"].as_table()) {
+    auto& op = s.optimizer;
+    check_keys(*o,
+               {"name", "max_evaluations", "max_iterations", "function_tolerance",
+                "parameter_tolerance", "gradient_tolerance", "fd_step", "covariance_fd_step",
+                "initial_step", "multistart", "multistart_design", "seed", "local_optimizer",
+                "failure_penalty_factor", "svd_flag_ratio"},
+               file, "optimizer.");
+    if (auto n = o->get("name")) {
+      try {
+        op.name = canonical_optimizer_name(string(n, file, "optimizer.name"));
+      } catch (const std::invalid_argument& e) {
+        fail(file, line_of(n), "optimizer.name", e.what());
+      }
+    }
+    if (auto n = o->get("max_evaluations"))
+      op.max_evaluations = integer(n, file, "optimizer.max_evaluations", 1, 100000000);
+    if (auto n = o->get("max_iterations"))
+      op.max_iterations = integer(n, file, "optimizer.max_iterations", 1, 100000000);
+    if (auto n = o->get("multistart")) op.multistart = integer(n, file, "optimizer.multistart", 1, 10000);
+    if (auto n = o->get("seed"))
+      op.seed = static_cast<unsigned>(integer(n, file, "optimizer.seed", 0, 2147483647));
+    auto positive = [&](const char* k, double& dst, double hi) {
+      if (auto n = o->get(k)) {
+        dst = number(n, file, std::string("optimizer.") + k);
+        if (!(dst > 0 && dst <= hi))
+          fail(file, line_of(n), std::string("optimizer.") + k,
+               "= " + num(dst) + " is outside (0, " + num(hi) + "]");
+      }
+    };
+    positive("function_tolerance", op.function_tolerance, 1.0);
+    positive("parameter_tolerance", op.parameter_tolerance, 1.0);
+    positive("gradient_tolerance", op.gradient_tolerance, 1.0);
+    positive("fd_step", op.fd_step, 0.25);
+    positive("covariance_fd_step", op.covariance_fd_step, 0.25);
+    positive("initial_step", op.initial_step, 1.0);
+    positive("failure_penalty_factor", op.failure_penalty_factor, 1e12);
+    positive("svd_flag_ratio", op.svd_flag_ratio, 1.0);
+    if (auto n = o->get("multistart_design")) {
+      op.multistart_design = string(n, file, "optimizer.multistart_design");
+      if (op.multistart_design != "lhs" && op.multistart_design != "random")
+        fail(file, line_of(n), "optimizer.multistart_design",
+             "'" + op.multistart_design + "' is not allowed (allowed: lhs, random)");
+    }
+    if (auto n = o->get("local_optimizer")) {
+      std::string lo;
+      try {
+        lo = canonical_optimizer_name(string(n, file, "optimizer.local_optimizer"));
+      } catch (const std::invalid_argument& e) {
+        fail(file, line_of(n), "optimizer.local_optimizer", e.what());
+      }
+      if (lo != "bobyqa" && lo != "cobyla" && lo != "sbplx")
+        fail(file, line_of(n), "optimizer.local_optimizer",
+             "'" + lo + "' is not a local NLopt optimizer (allowed: bobyqa, cobyla, sbplx)");
+      op.local_optimizer = lo;
+    }
+  }
+
+  // [fidelity]
+  if (const toml::table* f = root["fidelity"].as_table()) {
+    check_keys(*f, {"name", "overrides"}, file, "fidelity.");
+    if (auto n = f->get("name")) s.fidelity.name = string(n, file, "fidelity.name");
+    if (auto n = f->get("overrides")) s.fidelity.overrides = override_list(n, file, "fidelity.overrides");
+  }
+  return s;
+}
+
+FitSpec load_fit_spec(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(input_location(path, 0, "") + ": cannot open fit specification");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const fs::path base = fs::path(path).parent_path();
+  return parse_fit_spec(ss.str(), path, base.empty() ? "." : base.string());
+}
+
+}  // namespace drumcal::inverse

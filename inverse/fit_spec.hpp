@@ -1,0 +1,106 @@
+#pragma once
+/// \file fit_spec.hpp
+/// Fit specification: which model, which targets and speeds, which parameters (by scene key) with
+/// bounds, scale, start and sharing, the weights of the terms, the optimiser and its options, the
+/// fidelity and the threads. Read from TOML (experiments/fits/case06.toml is an example):
+///
+///     title = "case 06: shared phi and delta with k_lo, k_hi"
+///     threads = 2
+///     [model]
+///     name = "drum"                          # or an analytic test model: "drum_surrogate",
+///                                            # "rosenbrock", "failing_surrogate"
+///     base_scene = "../study/case06.toml"    # relative to this file (drum only)
+///     overrides = ["wall.collisional=true"]  # like --set, applied to the base scene
+///     [targets]
+///     file = "../targets/dem-drum.toml"
+///     speeds = [20, 42, 65]
+///     [weights]
+///     angle = 1.0
+///     profile = 1.0
+///     active_layer = 0.0
+///     [[parameter]]
+///     key = "wall.specularity"
+///     bounds = [0.001, 1.0]
+///     scale = "log"                          # "linear" | "log"
+///     start = 0.1                            # or start = [a, b, c], one per speed
+///     shared = true                          # or per_speed = true
+///     [optimizer]
+///     name = "ceres_lm"                      # see optimizer_names()
+///     max_evaluations = 300
+///     ...                                    # see OptimizerOptions
+///     [fidelity]
+///     name = "default"
+///     overrides = ["numerics.cell_size_m=0.01", "numerics.mode=steady"]
+///
+/// Errors are drumcal::InputError naming file, line, key and the allowed range.
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "forward/forward_model.hpp"
+
+namespace drumcal::inverse {
+
+enum class Scale { kLinear, kLog };
+
+struct ParameterSpec {
+  std::string key;  ///< scene key, e.g. "models.friction.k_lo"
+  double lo = 0, hi = 1;
+  Scale scale = Scale::kLinear;
+  std::vector<double> start;  ///< one value (shared or all speeds) or one per speed
+  bool per_speed = false;
+  int line = 0;
+};
+
+/// Options of every optimiser (each uses the ones that apply to it). Defaults suit a noisy
+/// forward model evaluated in the scaled space [0,1]^n.
+struct OptimizerOptions {
+  std::string name = "ceres_lm";   ///< canonical name (canonical_optimizer_name)
+  int max_evaluations = 300;       ///< parameter points (not forward solves), over all starts
+  int max_iterations = 100;        ///< Ceres iterations per start
+  double function_tolerance = 1e-8;  ///< Ceres function_tolerance; NLopt ftol_rel
+  double parameter_tolerance = 1e-6; ///< Ceres parameter_tolerance; NLopt xtol_rel (scaled space)
+  double gradient_tolerance = 1e-10; ///< Ceres gradient_tolerance
+  double fd_step = 1e-2;           ///< central-difference step in scaled units (each side)
+  double covariance_fd_step = 0;   ///< step for the Jacobian at the optimum (0: fd_step)
+  double initial_step = 0.1;       ///< NLopt initial step in scaled units
+  int multistart = 1;              ///< local runs from the start and (n-1) design points
+  std::string multistart_design = "lhs";  ///< "lhs" or "random" (seeded)
+  unsigned seed = 1;               ///< seed of the multistart design and of NLopt's global codes
+  std::string local_optimizer = "bobyqa";  ///< local optimiser of mlsl_lds
+  double failure_penalty_factor = 10.0;  ///< NLopt: failed point costs factor*max(1, worst ok misfit)
+  double svd_flag_ratio = 1e-3;    ///< flag combinations with s_i/s_max below this
+};
+
+struct FitSpec {
+  std::string file;         ///< the spec file
+  std::string title;
+  std::string model = "drum";
+  std::string base_scene;   ///< resolved relative to the spec file (drum only)
+  std::vector<std::pair<std::string, std::string>> model_overrides;  ///< [model].overrides, --set
+  std::string targets_file; ///< resolved relative to the spec file
+  std::vector<double> speeds;
+  std::vector<ParameterSpec> parameters;
+  double weight_angle = 1.0;
+  double weight_profile = 1.0;
+  double weight_active_layer = 0.0;
+  OptimizerOptions optimizer;
+  Fidelity fidelity;
+  int threads = 2;
+};
+
+/// Reads and validates a fit spec (paths in it are resolved relative to its folder).
+FitSpec load_fit_spec(const std::string& path);
+FitSpec parse_fit_spec(const std::string& text, const std::string& file, const std::string& base_dir);
+
+/// All optimiser names accepted (canonical form).
+const std::vector<std::string>& optimizer_names();
+/// Canonical name for `name` (case-insensitive; NLopt spellings such as "LN_BOBYQA" accepted);
+/// throws std::invalid_argument listing the valid names.
+std::string canonical_optimizer_name(const std::string& name);
+bool is_ceres_optimizer(const std::string& canonical);
+
+/// Splits "key=value" (as --set takes); throws InputError naming `where` if malformed.
+std::pair<std::string, std::string> split_override(const std::string& kv, const std::string& where);
+
+}  // namespace drumcal::inverse
