@@ -14,4 +14,5 @@ namespace drumcal::app {
 void register_closures(CLI::App& app);
 void register_check(CLI::App& app);
 void register_keys(CLI::App& app);
+void register_fit(CLI::App& app);
 }  // namespace drumcal::app

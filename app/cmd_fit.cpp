@@ -1,0 +1,171 @@
+/// \file cmd_fit.cpp
+/// `drumcal fit FITSPEC [--out DIR] [--optimizer NAME] [--set key=value]...
+///  [--compare [--optimizers a,b,c]] [--threads N] [--max-evaluations N] [--quiet]`
+///
+/// Fits the parameters named in FITSPEC (scene keys, shared or per speed) to the targets file it
+/// names, with Ceres or NLopt, and writes DIR/fit.json, DIR/history.csv and PNGs; with --compare,
+/// runs each optimiser in turn (DIR/<optimizer>/...) and writes DIR/compare.{csv,json,png}.
+#include <CLI/CLI.hpp>
+
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "analytic_models.hpp"
+#include "commands.hpp"
+#include "fit.hpp"
+#include "fit_output.hpp"
+#include "fit_spec.hpp"
+#include "forward/drum_model.hpp"
+#include "output/atomic_file.hpp"
+#include "scene/input_error.hpp"
+#include "targets.hpp"
+
+namespace drumcal::app {
+
+namespace {
+
+namespace fs = std::filesystem;
+namespace inv = drumcal::inverse;
+
+struct FitCli {
+  std::string spec;
+  std::string out;
+  std::string optimizer;
+  std::vector<std::string> sets;
+  bool compare = false;
+  std::string optimizers = "ceres_lm,ceres_dogleg,bobyqa,cobyla,sbplx,crs2_lm";
+  int threads = 0;
+  int max_evaluations = 0;
+  bool quiet = false;
+};
+
+std::unique_ptr<ForwardModel> build_model(const inv::FitSpec& spec) {
+  if (spec.model == "drum") return make_drum_model(spec.base_scene, spec.model_overrides);
+  try {
+    return inv::make_analytic_model(spec.model, spec.model_overrides);
+  } catch (const std::invalid_argument& e) {
+    throw InputError(input_location(spec.file, 0, "model.overrides") + " or --set: " + e.what());
+  }
+}
+
+void print_header(const inv::FitSpec& spec, const inv::Targets& targets, const ForwardModel& model) {
+  std::cout << "drumcal fit " << spec.file << "\n"
+            << "  model     " << model.name()
+            << (spec.base_scene.empty() ? "" : "  (base scene " + spec.base_scene + ")") << "\n"
+            << "  targets   " << targets.file
+            << (targets.provenance.label.empty() ? "" : "  [" + targets.provenance.label + "]")
+            << "\n  speeds   ";
+  for (double s : spec.speeds) std::cout << " " << s;
+  std::cout << " rpm;  parameters:";
+  for (const auto& p : spec.parameters)
+    std::cout << " " << p.key << (p.per_speed ? "(per speed)" : "(shared)");
+  std::cout << "\n  fidelity  " << spec.fidelity.name;
+  for (const auto& [k, v] : spec.fidelity.overrides) std::cout << " " << k << "=" << v;
+  std::cout << "\n  threads   " << spec.threads << ";  max evaluations "
+            << spec.optimizer.max_evaluations << std::endl;
+}
+
+void run(const FitCli& cli) {
+  inv::FitSpec spec = inv::load_fit_spec(cli.spec);
+  for (const auto& kv : cli.sets) spec.model_overrides.push_back(inv::split_override(kv, "--set"));
+  if (cli.threads > 0) spec.threads = cli.threads;
+  if (cli.max_evaluations > 0) spec.optimizer.max_evaluations = cli.max_evaluations;
+  if (!cli.optimizer.empty()) {
+    try {
+      spec.optimizer.name = inv::canonical_optimizer_name(cli.optimizer);
+    } catch (const std::invalid_argument& e) {
+      throw InputError(std::string("--optimizer: ") + e.what());
+    }
+  }
+  const inv::Targets targets = inv::load_targets(spec.targets_file);
+  for (double rpm : spec.speeds)
+    targets.at(rpm, input_location(spec.file, 0, "targets.speeds"));  // validate before work
+  const std::string out =
+      cli.out.empty() ? (fs::path("out") / "fit" / fs::path(cli.spec).stem()).string() : cli.out;
+  ensure_writable_directory(out);
+  auto model = build_model(spec);
+  print_header(spec, targets, *model);
+
+  inv::FitRunOptions ro;
+  ro.progress = !cli.quiet;
+  std::vector<std::string> warnings;
+  if (!cli.compare) {
+    const inv::FitResult r = inv::run_fit(spec, targets, *model, ro);
+    inv::write_fit_outputs(out, r, spec, targets, &warnings);
+    std::cout << inv::brief_report(r, spec);
+    for (const auto& w : warnings) std::cerr << "drumcal: warning: " << w << "\n";
+    std::cout << "\n  wrote " << out << "/fit.json, history.csv and PNGs" << std::endl;
+    if (r.status == "failed")
+      throw std::runtime_error("fit failed: " + r.message + " (see " + out + "/history.csv)");
+    return;
+  }
+
+  std::vector<std::string> names;
+  {
+    std::stringstream ss(cli.optimizers);
+    std::string n;
+    while (std::getline(ss, n, ',')) {
+      if (n.empty()) continue;
+      try {
+        names.push_back(inv::canonical_optimizer_name(n));
+      } catch (const std::invalid_argument& e) {
+        throw InputError(std::string("--optimizers: ") + e.what());
+      }
+    }
+    if (names.empty()) throw InputError("--optimizers: give at least one optimizer");
+  }
+  std::vector<inv::CompareEntry> entries;
+  for (const auto& n : names) {
+    ro.optimizer = n;
+    std::cout << "\n== " << n << " ==" << std::endl;
+    inv::CompareEntry e{n, inv::run_fit(spec, targets, *model, ro)};
+    inv::FitSpec s = spec;
+    s.optimizer.name = n;
+    inv::write_fit_outputs((fs::path(out) / n).string(), e.result, s, targets, &warnings);
+    std::cout << inv::brief_report(e.result, s);
+    entries.push_back(std::move(e));
+  }
+  inv::write_compare_outputs(out, entries, spec, &warnings);
+  std::cout << "\noptimizer comparison (" << spec.file << "):\n" << inv::compare_table(entries);
+  for (const auto& w : warnings) std::cerr << "drumcal: warning: " << w << "\n";
+  std::cout << "\n  wrote " << out << "/compare.csv, compare.json, compare_curves.csv, compare.png"
+            << " and one folder per optimizer" << std::endl;
+}
+
+}  // namespace
+
+void register_fit(CLI::App& app) {
+  auto cli = std::make_shared<FitCli>();
+  CLI::App* cmd = app.add_subcommand(
+      "fit",
+      "Fit parameters (scene keys, shared or per speed) to calibration targets with Ceres or "
+      "NLopt; report values, standard deviations, correlations and poorly determined "
+      "combinations.");
+  cmd->add_option("FITSPEC", cli->spec, "fit specification (TOML), e.g. experiments/fits/case06.toml")
+      ->required();
+  cmd->add_option("--out", cli->out, "output folder (default out/fit/<FITSPEC stem>)");
+  cmd->add_option("--optimizer", cli->optimizer,
+                  "override [optimizer].name: ceres_lm, ceres_dogleg, bobyqa, cobyla, sbplx, "
+                  "direct_l, crs2_lm, isres, mlsl_lds");
+  cmd->add_option("--set", cli->sets,
+                  "key=value override of the base scene (drum) or of an analytic test model's "
+                  "fixed settings; repeatable")
+      ->expected(1)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  cmd->add_flag("--compare", cli->compare,
+                "run the fit with each optimizer of --optimizers and compare them");
+  cmd->add_option("--optimizers", cli->optimizers, "comma-separated list for --compare")
+      ->capture_default_str();
+  cmd->add_option("--threads", cli->threads, "override the spec's threads");
+  cmd->add_option("--max-evaluations", cli->max_evaluations,
+                  "override [optimizer].max_evaluations (parameter points)");
+  cmd->add_flag("--quiet", cli->quiet, "no progress line");
+  cmd->callback([cli] { run(*cli); });
+}
+
+}  // namespace drumcal::app
