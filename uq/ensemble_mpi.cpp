@@ -1,0 +1,461 @@
+#include "ensemble_mpi.hpp"
+
+#include <fcntl.h>
+#include <mpi.h>
+#include <nlohmann/json.hpp>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <deque>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <mutex>
+#include <sstream>
+#include <thread>
+#include <vector>
+
+#include "output/atomic_file.hpp"
+#include "output/progress.hpp"
+#include "scene/input_error.hpp"
+#include "study.hpp"
+
+namespace drumcal::uq {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr int kTagAssign = 11;
+constexpr int kTagStop = 12;
+constexpr int kTagResult = 13;
+
+/// MPI_Init_thread / MPI_Finalize around the command (the other commands never call MPI).
+class MpiSession {
+ public:
+  MpiSession() {
+    int init = 0;
+    MPI_Initialized(&init);
+    if (!init) {
+      MPI_Init_thread(nullptr, nullptr, MPI_THREAD_FUNNELED, &provided_);
+      owns_ = true;
+    } else {
+      MPI_Query_thread(&provided_);
+    }
+    MPI_Comm_rank(MPI_COMM_WORLD, &rank_);
+    MPI_Comm_size(MPI_COMM_WORLD, &size_);
+  }
+  ~MpiSession() {
+    int fin = 0;
+    MPI_Finalized(&fin);
+    if (owns_ && !fin) MPI_Finalize();
+  }
+  MpiSession(const MpiSession&) = delete;
+  MpiSession& operator=(const MpiSession&) = delete;
+  int rank() const { return rank_; }
+  int size() const { return size_; }
+  int provided() const { return provided_; }
+
+ private:
+  bool owns_ = false;
+  int provided_ = MPI_THREAD_SINGLE, rank_ = 0, size_ = 1;
+};
+
+void write_all(int fd, const std::string& s, const std::string& path) {
+  size_t off = 0;
+  while (off < s.size()) {
+    const ssize_t n = ::write(fd, s.data() + off, s.size() - off);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      throw std::runtime_error(path + ": write failed: " + std::strerror(errno));
+    }
+    off += static_cast<size_t>(n);
+  }
+}
+
+void sync_fd(int fd, const std::string& path) {
+  if (::fsync(fd) != 0) throw std::runtime_error(path + ": fsync failed: " + std::strerror(errno));
+}
+
+std::string header_line(const Study& st) {
+  nlohmann::ordered_json h;
+  h["type"] = "drumcal-ensemble-journal";
+  h["version"] = 1;
+  h["fingerprint"] = st.fingerprint();
+  h["study"] = st.spec().file;
+  h["method"] = st.spec().method_name();
+  h["samples"] = st.spec().samples;
+  h["seed"] = st.spec().seed;
+  h["members"] = st.members();
+  return h.dump();
+}
+
+/// Reads an existing journal into `done` (first record per index wins), truncating a torn last
+/// line; creates the journal with its header otherwise. Returns the number of duplicate records.
+long open_journal(const std::string& path, const Study& st, std::map<long, MemberResult>& done) {
+  long duplicates = 0;
+  if (fs::exists(path)) {
+    std::ifstream in(path, std::ios::binary);
+    std::ostringstream ss;
+    ss << in.rdbuf();
+    const std::string text = ss.str();
+    size_t pos = 0, good_end = 0;
+    int line_no = 0;
+    bool header_seen = false;
+    while (pos < text.size()) {
+      const size_t nl = text.find('\n', pos);
+      if (nl == std::string::npos) break;  // torn last line (killed mid-write): dropped below
+      const std::string line = text.substr(pos, nl - pos);
+      ++line_no;
+      pos = nl + 1;
+      if (line.empty()) {
+        good_end = pos;
+        continue;
+      }
+      nlohmann::json j;
+      try {
+        j = nlohmann::json::parse(line);
+      } catch (const std::exception& e) {
+        throw InputError(path + ":" + std::to_string(line_no) + ": corrupt journal record (" + e.what() +
+                         "); move the journal away to start afresh");
+      }
+      if (!header_seen) {
+        if (!j.is_object() || j.value("type", "") != "drumcal-ensemble-journal")
+          throw InputError(path + ":1: not a drumcal ensemble journal (no header line)");
+        if (j.value("fingerprint", "") != st.fingerprint()) {
+          std::ostringstream m;
+          m << path << ": this journal belongs to a different study, sample size or seed (journal: study '"
+            << j.value("study", "?") << "', method " << j.value("method", "?") << ", samples "
+            << j.value("samples", 0L) << ", seed " << j.value("seed", 0ULL) << ", fingerprint "
+            << j.value("fingerprint", "?") << "; this run: study '" << st.spec().file << "', method "
+            << st.spec().method_name() << ", samples " << st.spec().samples << ", seed " << st.spec().seed
+            << ", fingerprint " << st.fingerprint()
+            << "). Restart with the same study and options, or use another --out folder "
+               "(or delete the journal to start afresh).";
+          throw InputError(m.str());
+        }
+        header_seen = true;
+        good_end = pos;
+        continue;
+      }
+      try {
+        MemberResult r = st.from_journal(line);
+        if (!done.emplace(r.index, std::move(r)).second) ++duplicates;
+      } catch (const std::exception& e) {
+        throw InputError(path + ":" + std::to_string(line_no) + ": journal record does not match this study's design (" +
+                         e.what() + "); move the journal away to start afresh");
+      }
+      good_end = pos;
+    }
+    if (!header_seen) {
+      // Empty or torn header: start the journal afresh.
+      done.clear();
+      good_end = 0;
+    }
+    if (good_end < text.size()) {
+      if (::truncate(path.c_str(), static_cast<off_t>(good_end)) != 0)
+        throw std::runtime_error(path + ": cannot truncate a torn last line: " + std::strerror(errno));
+      if (good_end < text.size() && header_seen)
+        std::cerr << "drumcal: ensemble: dropped a torn last journal line (" << (text.size() - good_end)
+                  << " bytes)\n";
+    }
+    if (header_seen) return duplicates;
+  }
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  if (fd < 0) throw std::runtime_error(path + ": cannot create the journal: " + std::strerror(errno));
+  write_all(fd, header_line(st) + "\n", path);
+  sync_fd(fd, path);
+  ::close(fd);
+  // Make the new file's directory entry durable too.
+  const int dfd = ::open(fs::path(path).parent_path().c_str(), O_RDONLY | O_DIRECTORY);
+  if (dfd >= 0) {
+    ::fsync(dfd);
+    ::close(dfd);
+  }
+  return duplicates;
+}
+
+std::string fmt(double x, const char* f = "%.4g") {
+  char b[64];
+  std::snprintf(b, sizeof b, f, x);
+  return b;
+}
+
+void print_summary(const std::string& json_text, const std::string& dir, double wall, int ranks) {
+  const auto j = nlohmann::ordered_json::parse(json_text);
+  std::cout << "drumcal ensemble: " << j["study"]["method"].get<std::string>() << " study, "
+            << j["members"]["done"].get<long>() << " members (" << j["members"]["failed"].get<long>()
+            << " failed, " << j["members"]["resumed_from_journal"].get<long>() << " from the journal) in "
+            << fmt(wall, "%.3g") << " s on " << ranks << " rank" << (ranks > 1 ? "s" : "") << "\n";
+  auto val = [](const nlohmann::ordered_json& v) { return v.is_number() ? fmt(v.get<double>()) : std::string("nan"); };
+  if (j.contains("indices"))
+    for (auto o = j["indices"].begin(); o != j["indices"].end(); ++o) {
+      std::cout << "  " << o.key() << " (rows used " << j["index_rows"][o.key()]["used"].get<long>() << "):\n";
+      for (auto p = o.value().begin(); p != o.value().end(); ++p) {
+        const auto& v = p.value();
+        std::cout << "    " << p.key() << ": S1 " << val(v["S1"]) << " [" << val(v["S1_ci"][0]) << ", "
+                  << val(v["S1_ci"][1]) << "]  ST " << val(v["ST"]) << " [" << val(v["ST_ci"][0]) << ", "
+                  << val(v["ST_ci"][1]) << "]\n";
+      }
+    }
+  if (j.contains("morris"))
+    for (auto o = j["morris"]["effects"].begin(); o != j["morris"]["effects"].end(); ++o) {
+      std::cout << "  " << o.key() << ":\n";
+      for (auto p = o.value().begin(); p != o.value().end(); ++p)
+        std::cout << "    " << p.key() << ": mu* " << val(p.value()["mu_star"]) << "  sigma " << val(p.value()["sigma"]) << "\n";
+    }
+  if (j.contains("angle_of_repose_bands"))
+    for (const auto& b : j["angle_of_repose_bands"])
+      std::cout << "  angle of repose at " << fmt(b["rpm"].get<double>()) << " rpm: mean " << val(b["mean"]) << " deg, std "
+                << val(b["std"]) << ", 5/50/95 % " << val(b["q05"]) << " / " << val(b["q50"]) << " / " << val(b["q95"]) << "\n";
+  std::cout << "  wrote " << (fs::path(dir) / "study.json").string() << ", members.csv and plots\n";
+}
+
+}  // namespace
+
+void run_ensemble(const std::string& study_file, const EnsembleOptions& opt, const ModelFactory& factory) {
+  const auto t0 = std::chrono::steady_clock::now();
+  MpiSession mpi;
+  const int rank = mpi.rank(), size = mpi.size();
+
+  // 1. Every rank reads the study and builds the same design (deterministic from the seed).
+  //    An input error is the same on every rank: rank 0 reports it, the others exit silently.
+  std::unique_ptr<Study> study;
+  std::unique_ptr<ForwardModel> model;
+  std::string dir;
+  try {
+    StudySpec spec = load_study(study_file);
+    if (opt.samples > 0) {
+      if (opt.samples < 2) throw InputError("--samples: must be >= 2");
+      spec.samples = opt.samples;
+    }
+    if (opt.seed) spec.seed = *opt.seed;
+    model = factory(spec);
+    StudyInputs inputs = resolve_inputs(spec, model->parameter_keys());
+    study = std::make_unique<Study>(std::move(spec), std::move(inputs));
+    dir = !opt.out_dir.empty() ? opt.out_dir
+          : !study->spec().out_dir.empty() ? study->spec().out_dir
+          : (fs::path("out") / fs::path(study_file).stem()).string();
+  } catch (const InputError&) {
+    if (rank == 0) throw;
+    throw SilentExit(2);
+  }
+
+  // 2. Rank 0 opens the journal (may refuse it) and tells the others whether to go on.
+  std::map<long, MemberResult> done;
+  const std::string journal = (fs::path(dir) / "journal.jsonl").string();
+  std::string error;
+  long duplicates = 0;
+  if (rank == 0) {
+    try {
+      ensure_writable_directory(dir);
+      duplicates = open_journal(journal, *study, done);
+    } catch (const std::exception& e) {
+      error = e.what();
+      if (error.empty()) error = "journal error";
+    }
+  }
+  int len = static_cast<int>(error.size());
+  MPI_Bcast(&len, 1, MPI_INT, 0, MPI_COMM_WORLD);
+  if (len > 0) {
+    if (rank == 0) throw InputError(error);
+    throw SilentExit(2);
+  }
+
+  const long total = study->members();
+  const int k = study->k();
+
+  // 3a. Workers: evaluate what rank 0 sends until told to stop.
+  if (rank != 0) {
+    std::deque<std::pair<long, std::vector<double>>> queue;
+    bool stop = false;
+    while (true) {
+      while (true) {
+        MPI_Status st;
+        int flag = 0;
+        if (queue.empty() && !stop) {
+          MPI_Probe(0, MPI_ANY_TAG, MPI_COMM_WORLD, &st);
+          flag = 1;
+        } else {
+          MPI_Iprobe(0, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, &st);
+        }
+        if (!flag) break;
+        if (st.MPI_TAG == kTagStop) {
+          MPI_Recv(nullptr, 0, MPI_BYTE, 0, kTagStop, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+          stop = true;
+          break;
+        }
+        int count = 0;
+        MPI_Get_count(&st, MPI_DOUBLE, &count);
+        std::vector<double> buf(count);
+        MPI_Recv(buf.data(), count, MPI_DOUBLE, 0, kTagAssign, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+        queue.emplace_back(static_cast<long>(buf[0]), std::vector<double>(buf.begin() + 1, buf.end()));
+      }
+      if (queue.empty()) {
+        if (stop) break;
+        continue;
+      }
+      auto [index, x] = std::move(queue.front());
+      queue.pop_front();
+      MemberResult r = study->evaluate(*model, index, x.data());
+      r.rank = rank;
+      const std::string line = study->to_journal(r);
+      MPI_Send(line.data(), static_cast<int>(line.size()), MPI_CHAR, 0, kTagResult, MPI_COMM_WORLD);
+    }
+    return;
+  }
+
+  // 3b. Rank 0: coordinate, journal, and (optionally) evaluate on a second thread.
+  try {
+    const long resumed = static_cast<long>(done.size());
+    std::deque<long> pending;
+    for (long i = 0; i < total; ++i)
+      if (!done.count(i)) pending.push_back(i);
+    const long to_run = static_cast<long>(pending.size());
+    std::mutex mu;
+    std::vector<MemberResult> local_done;
+    auto take = [&]() -> long {
+      std::lock_guard<std::mutex> lock(mu);
+      if (pending.empty()) return -1;
+      const long i = pending.front();
+      pending.pop_front();
+      return i;
+    };
+    const bool threads_ok = mpi.provided() >= MPI_THREAD_FUNNELED;
+    const bool local_eval = size == 1 || (opt.rank0_evaluates && threads_ok);
+    if (size > 1 && opt.rank0_evaluates && !threads_ok)
+      std::cerr << "drumcal: ensemble: MPI gives no thread support; rank 0 only coordinates\n";
+    std::thread compute;
+    if (local_eval && to_run > 0)
+      compute = std::thread([&] {
+        for (long i = take(); i >= 0; i = take()) {
+          MemberResult r = study->evaluate(*model, i, study->values(i));
+          r.rank = 0;
+          std::lock_guard<std::mutex> lock(mu);
+          local_done.push_back(std::move(r));
+        }
+      });
+
+    std::vector<int> outstanding(size, 0);
+    std::vector<bool> stopped(size, false);
+    auto assign = [&](int w) {
+      const long i = take();
+      if (i < 0) {
+        if (outstanding[w] == 0 && !stopped[w]) {
+          MPI_Send(nullptr, 0, MPI_BYTE, w, kTagStop, MPI_COMM_WORLD);
+          stopped[w] = true;
+        }
+        return;
+      }
+      std::vector<double> buf(1 + k);
+      buf[0] = static_cast<double>(i);
+      std::copy(study->values(i), study->values(i) + k, buf.begin() + 1);
+      MPI_Send(buf.data(), 1 + k, MPI_DOUBLE, w, kTagAssign, MPI_COMM_WORLD);
+      ++outstanding[w];
+    };
+    for (int w = 1; w < size; ++w)
+      for (int p = 0; p < std::max(1, opt.prefetch); ++p) assign(w);
+
+    long stop_after = 0;
+    if (const char* s = std::getenv("DRUMCAL_ENSEMBLE_STOP_AFTER")) stop_after = std::atol(s);
+
+    const int fd = ::open(journal.c_str(), O_WRONLY | O_APPEND);
+    if (fd < 0) throw std::runtime_error(journal + ": cannot open for appending: " + std::strerror(errno));
+    long failed = 0;
+    for (const auto& [i, r] : done) failed += r.ok ? 0 : 1;
+    ProgressLine progress("ensemble", static_cast<double>(to_run), "members");
+    progress.set_enabled(!opt.quiet && to_run > 0);
+    long written = 0;
+    int backoff_us = 50;
+    std::string buf;
+    while (written < to_run) {
+      std::vector<std::string> lines;
+      MPI_Status st;
+      int flag = 0;
+      while (true) {
+        MPI_Iprobe(MPI_ANY_SOURCE, kTagResult, MPI_COMM_WORLD, &flag, &st);
+        if (!flag) break;
+        int count = 0;
+        MPI_Get_count(&st, MPI_CHAR, &count);
+        buf.resize(count);
+        MPI_Recv(buf.data(), count, MPI_CHAR, st.MPI_SOURCE, kTagResult, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+        --outstanding[st.MPI_SOURCE];
+        lines.push_back(buf);
+        assign(st.MPI_SOURCE);
+      }
+      {
+        std::vector<MemberResult> mine;
+        {
+          std::lock_guard<std::mutex> lock(mu);
+          mine.swap(local_done);
+        }
+        for (const auto& r : mine) lines.push_back(study->to_journal(r));
+      }
+      if (lines.empty()) {
+        std::this_thread::sleep_for(std::chrono::microseconds(backoff_us));
+        backoff_us = std::min(backoff_us * 2, 2000);
+        continue;
+      }
+      backoff_us = 50;
+      for (const auto& line : lines) {
+        // Round-trip through the record so that statistics use exactly what the journal holds.
+        MemberResult r = study->from_journal(line);
+        write_all(fd, line + "\n", journal);
+        ++written;
+        failed += r.ok ? 0 : 1;
+        done.emplace(r.index, std::move(r));
+        if (stop_after > 0 && written == stop_after) {
+          sync_fd(fd, journal);
+          std::fprintf(stderr, "drumcal: ensemble: DRUMCAL_ENSEMBLE_STOP_AFTER=%ld reached; exiting as if killed\n",
+                       stop_after);
+          std::fflush(stderr);
+          std::_Exit(75);
+        }
+      }
+      sync_fd(fd, journal);
+      progress.update(static_cast<double>(written),
+                      "failed " + std::to_string(failed) + ", total " + std::to_string(done.size()) + "/" +
+                          std::to_string(total) + ", " + std::to_string(size) + " rank" + (size > 1 ? "s" : ""));
+    }
+    ::close(fd);
+    if (compute.joinable()) compute.join();
+    for (int w = 1; w < size; ++w)
+      if (!stopped[w]) {
+        MPI_Send(nullptr, 0, MPI_BYTE, w, kTagStop, MPI_COMM_WORLD);
+        stopped[w] = true;
+      }
+    if (to_run > 0)
+      progress.finish("failed " + std::to_string(failed) + ", total " + std::to_string(done.size()) + "/" +
+                      std::to_string(total));
+
+    std::vector<MemberResult> results;
+    results.reserve(done.size());
+    for (auto& [i, r] : done) results.push_back(std::move(r));
+    RunInfo info;
+    info.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    info.ranks = size;
+    info.resumed = resumed;
+    info.journal = journal;
+    if (duplicates > 0)
+      std::cerr << "drumcal: ensemble: the journal held " << duplicates << " duplicate record(s); the first of each was used\n";
+    const std::string js = study->analyse(results, info);
+    study->write_outputs(dir, results, js);
+    if (!opt.quiet) print_summary(js, dir, info.wall_time_s, size);
+  } catch (const std::exception& e) {
+    if (size > 1) {
+      std::cerr << "drumcal: error: " << e.what() << "\n";
+      MPI_Abort(MPI_COMM_WORLD, 3);
+    }
+    throw;
+  }
+}
+
+}  // namespace drumcal::uq
