@@ -14,5 +14,6 @@ namespace drumcal::app {
 void register_closures(CLI::App& app);
 void register_check(CLI::App& app);
 void register_keys(CLI::App& app);
+void register_ensemble(CLI::App& app);
 void register_fit(CLI::App& app);
 }  // namespace drumcal::app

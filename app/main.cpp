@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
   drumcal::app::register_closures(app);
   drumcal::app::register_check(app);
   drumcal::app::register_keys(app);
+  drumcal::app::register_ensemble(app);
   drumcal::app::register_fit(app);
 
   try {
