@@ -19,7 +19,11 @@ double wen_yu(double alpha_s, double rho_g, double mu_g, double d, double slip) 
   const double are = alpha_g * re;
   // 3/4 C_D ... |dv| with C_D = 24/(a Re)(1 + 0.15 (a Re)^0.687) written without dividing by Re,
   // so it stays finite at zero slip: 3/4 * 24 mu_g/(alpha_g rho_g d) (1+...) * alpha_s alpha_g rho_g / d
-  const double cd_re_slip = 24.0 * mu_g / (alpha_g * rho_g * d) * (1.0 + 0.15 * std::pow(are, 0.687));
+  // Above alpha_g Re = 1000 the drag coefficient is the Newton value C_D = 0.44 (Wen and Yu;
+  // Fluent theory guide, Gidaspow model); C_D |dv| = 0.44 |dv| there.
+  const double cd_re_slip = are < 1000.0 ? 24.0 * mu_g / (alpha_g * rho_g * d) *
+                                                (1.0 + 0.15 * std::pow(are, 0.687))
+                                         : 0.44 * slip;
   return 0.75 * cd_re_slip * alpha_s * alpha_g * rho_g / d * std::pow(alpha_g, -2.65);
 }
 

@@ -13,7 +13,8 @@ namespace drag {
 /// Ergun: K = 150 alpha_s^2 mu_g / (alpha_g d^2) + 1.75 rho_g alpha_s |dv| / d.
 double ergun(double alpha_s, double rho_g, double mu_g, double d, double slip);
 /// Wen-Yu: K = 3/4 C_D alpha_s alpha_g rho_g |dv| / d alpha_g^-2.65,
-/// C_D = 24 / (alpha_g Re) [1 + 0.15 (alpha_g Re)^0.687], Re = rho_g d |dv| / mu_g.
+/// C_D = 24 / (alpha_g Re) [1 + 0.15 (alpha_g Re)^0.687] for alpha_g Re < 1000, 0.44 above,
+/// Re = rho_g d |dv| / mu_g.
 /// Finite at zero slip: K -> 18 mu_g alpha_s alpha_g^-2.65 / d^2.
 double wen_yu(double alpha_s, double rho_g, double mu_g, double d, double slip);
 /// Gidaspow: Ergun for alpha_g <= 0.8, Wen-Yu for alpha_g > 0.8.
