@@ -1,0 +1,198 @@
+// Targets files and fit specifications: bundled files load, bad input gives InputError naming
+// the file, key and allowed range.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <string>
+
+#include <unistd.h>
+
+#include "fit_spec.hpp"
+#include "scene/input_error.hpp"
+#include "targets.hpp"
+
+namespace fs = std::filesystem;
+using namespace drumcal;
+using namespace drumcal::inverse;
+
+namespace {
+
+const std::string kRoot = DRUMCAL_SOURCE_ROOT;
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  } catch (const std::exception& e) {
+    return std::string("WRONG EXCEPTION TYPE: ") + e.what();
+  }
+  return "NO ERROR";
+}
+
+const char* kTargetsHead = R"(
+[provenance]
+source = "test"
+how = "by hand"
+)";
+
+const char* kSpecOk = R"(
+title = "t"
+[model]
+name = "drum_surrogate"
+[targets]
+file = "targets.toml"
+speeds = [20, 42]
+[[parameter]]
+key = "wall.specularity"
+bounds = [0.001, 1.0]
+scale = "log"
+start = 0.1
+shared = true
+[[parameter]]
+key = "models.friction.k_lo"
+bounds = [0.05, 2.0]
+start = [0.3, 0.4]
+per_speed = true
+[optimizer]
+name = "LN_BOBYQA"
+fd_step = 0.02
+)";
+
+}  // namespace
+
+TEST(InverseInputs, BundledDemTargetsLoadWithTheStatedUncertaintyPolicy) {
+  const Targets t = load_targets(kRoot + "/experiments/targets/dem-drum.toml");
+  ASSERT_EQ(t.speeds.size(), 3u);
+  EXPECT_NE(t.provenance.label.find("not PEPT"), std::string::npos);
+  const SpeedTarget& s20 = t.at(20, "test");
+  EXPECT_DOUBLE_EQ(s20.angle_deg, 29.348);
+  EXPECT_DOUBLE_EQ(s20.angle_sigma_deg, 0.5);
+  ASSERT_EQ(s20.profile.size(), 16u);
+  // First point of profile_20rpm.csv: u_t = -0.26119, stderr 0.00123 -> sigma = 0.05*|u_t|.
+  EXPECT_DOUBLE_EQ(s20.profile.front().r_over_R, 0.210526);
+  EXPECT_DOUBLE_EQ(s20.profile.front().u_t, -0.26119);
+  EXPECT_NEAR(s20.profile.front().sigma, 0.05 * 0.26119, 1e-15);
+  // Point 7 (u_t = 0.01063): the 0.01 m/s floor wins.
+  EXPECT_DOUBLE_EQ(s20.profile[6].sigma, 0.01);
+  EXPECT_DOUBLE_EQ(*t.at(65, "test").active_layer_m, 0.0163);
+  const std::string e = error_of([&] { t.at(30, "fit.toml: key 'targets.speeds'"); });
+  EXPECT_NE(e.find("speed 30 rpm is not in targets file"), std::string::npos) << e;
+  EXPECT_NE(e.find("fit.toml"), std::string::npos) << e;
+  EXPECT_NE(e.find("20, 42, 65"), std::string::npos) << e;
+}
+
+TEST(InverseInputs, TargetsValidationNamesFileKeyAndRange) {
+  auto parse = [](const std::string& speed) {
+    return error_of([&] { parse_targets(std::string(kTargetsHead) + speed, "t.toml", "."); });
+  };
+  std::string e = parse("[[speed]]\nrpm = 20\nangle_of_repose_deg = 30\nangle_sigma_deg = -0.5\n");
+  EXPECT_NE(e.find("t.toml:"), std::string::npos) << e;
+  EXPECT_NE(e.find("angle_sigma_deg"), std::string::npos) << e;
+  EXPECT_NE(e.find("must be > 0"), std::string::npos) << e;
+
+  e = parse("[[speed]]\nrpm = 20\nangle_of_repose_deg = 30\nangle_sigma_deg = 0.5\n"
+            "profile = [[0.2, -0.1, 0.01], [0.5, 0.05, -0.01]]\n");
+  EXPECT_NE(e.find("sigma = -0.01"), std::string::npos) << e;
+  EXPECT_NE(e.find("speed[0].profile"), std::string::npos) << e;
+  EXPECT_NE(e.find("point 2"), std::string::npos) << e;
+
+  e = parse("[[speed]]\nrpm = 20\nangle_of_repose_deg = 30\nangle_sigma_deg = 0.5\n"
+            "profile = [[0.5, -0.1, 0.01], [0.4, 0.05, 0.01]]\n");
+  EXPECT_NE(e.find("strictly increasing"), std::string::npos) << e;
+
+  e = parse("[[speed]]\nrpm = 20\nangle_of_repose_deg = 30\nangle_sigma_deg = 0.5\n"
+            "profile = [[0.5, -0.1, 0.01], [1.2, 0.05, 0.01]]\n");
+  EXPECT_NE(e.find("outside [0, 1]"), std::string::npos) << e;
+
+  e = parse("[[speed]]\nrpm = 20\nangle_of_repose_deg = 30\nangle_sigma_deg = 0.5\n"
+            "active_layer_m = 0.01\nactive_layer_sigma_m = 0\n");
+  EXPECT_NE(e.find("active_layer_sigma_m"), std::string::npos) << e;
+
+  e = parse("[[speed]]\nrpm = 20\nangle_of_repose_deg = 30\nangle_sigma_deg = 0.5\nangel = 3\n");
+  EXPECT_NE(e.find("unknown key"), std::string::npos) << e;
+  EXPECT_NE(e.find("t.toml:9:"), std::string::npos) << e;  // the line of the typo
+
+  e = parse("[[speed]]\nrpm = 20\nangle_of_repose_deg = 30\nangle_sigma_deg = 0.5\n"
+            "profile_csv = \"does_not_exist.csv\"\n");
+  EXPECT_NE(e.find("cannot open profile CSV"), std::string::npos) << e;
+
+  // A valid inline profile passes.
+  EXPECT_EQ(parse("[[speed]]\nrpm = 20\nangle_of_repose_deg = 30\nangle_sigma_deg = 0.5\n"
+                  "profile = [[0.2, -0.1, 0.01], [0.5, 0.05, 0.01]]\n"),
+            "NO ERROR");
+}
+
+TEST(InverseInputs, ProfileCsvWithOwnSigmaPolicy) {
+  const fs::path dir = fs::temp_directory_path() / ("drumcal_inv_csv_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  std::ofstream(dir / "p.csv") << "r_over_R,u_t_m_s,u_t_stderr_m_s\n0.3,-0.2,0.05\n0.6,0.1,0.001\n";
+  std::ofstream(dir / "t.toml") << kTargetsHead
+                                << "[uncertainty]\nprofile_sigma_abs_m_s = 0.02\nprofile_sigma_rel = 0.1\n"
+                                   "[[speed]]\nrpm = 10\nangle_of_repose_deg = 30\nangle_sigma_deg = 1\n"
+                                   "profile_csv = \"p.csv\"\n";
+  const Targets t = load_targets((dir / "t.toml").string());
+  ASSERT_EQ(t.speeds[0].profile.size(), 2u);
+  EXPECT_DOUBLE_EQ(t.speeds[0].profile[0].sigma, 0.05);  // stderr column largest
+  EXPECT_DOUBLE_EQ(t.speeds[0].profile[1].sigma, 0.02);  // absolute floor
+  fs::remove_all(dir);
+}
+
+TEST(InverseInputs, FitSpecParsesAndValidates) {
+  const FitSpec s = parse_fit_spec(kSpecOk, "f.toml", "/x");
+  EXPECT_EQ(s.optimizer.name, "bobyqa");
+  EXPECT_EQ(s.targets_file, "/x/targets.toml");
+  ASSERT_EQ(s.parameters.size(), 2u);
+  EXPECT_TRUE(s.parameters[1].per_speed);
+  EXPECT_EQ(s.parameters[0].scale, Scale::kLog);
+  EXPECT_DOUBLE_EQ(s.optimizer.fd_step, 0.02);
+
+  auto bad = [](const std::string& from, const std::string& to) {
+    std::string t = kSpecOk;
+    const auto p = t.find(from);
+    EXPECT_NE(p, std::string::npos) << from;
+    t.replace(p, from.size(), to);
+    return error_of([&] { parse_fit_spec(t, "f.toml", "."); });
+  };
+  std::string e = bad("bounds = [0.001, 1.0]", "bounds = [1.0, 0.001]");
+  EXPECT_NE(e.find("f.toml:"), std::string::npos) << e;
+  EXPECT_NE(e.find("parameter[0].bounds"), std::string::npos) << e;
+  EXPECT_NE(e.find("inverted"), std::string::npos) << e;
+
+  e = bad("start = 0.1", "start = 2.5");
+  EXPECT_NE(e.find("outside the bounds [0.001, 1]"), std::string::npos) << e;
+
+  e = bad("name = \"LN_BOBYQA\"", "name = \"simulated_annealing\"");
+  EXPECT_NE(e.find("optimizer.name"), std::string::npos) << e;
+  EXPECT_NE(e.find("unknown optimizer"), std::string::npos) << e;
+  EXPECT_NE(e.find("ceres_lm"), std::string::npos) << e;  // lists the valid names
+
+  e = bad("start = [0.3, 0.4]", "start = [0.3]");
+  EXPECT_NE(e.find("1 values for 2 speeds"), std::string::npos) << e;
+
+  e = bad("bounds = [0.001, 1.0]", "bounds = [-1.0, 1.0]");
+  EXPECT_NE(e.find("log scale needs bounds > 0"), std::string::npos) << e;
+
+  e = bad("fd_step = 0.02", "fd_step = 0");
+  EXPECT_NE(e.find("optimizer.fd_step"), std::string::npos) << e;
+
+  e = bad("name = \"drum_surrogate\"", "name = \"drum\"");
+  EXPECT_NE(e.find("model.base_scene"), std::string::npos) << e;
+}
+
+TEST(InverseInputs, BundledStudyFitSpecsParse) {
+  for (const char* c : {"case05", "case06", "case07", "surrogate_case06"}) {
+    const std::string path = kRoot + "/experiments/fits/" + c + ".toml";
+    FitSpec s;
+    ASSERT_NO_THROW(s = load_fit_spec(path)) << path;
+    EXPECT_EQ(s.speeds.size(), 3u);
+    const Targets t = load_targets(s.targets_file);
+    for (double rpm : s.speeds) EXPECT_NO_THROW(t.at(rpm, path));
+  }
+  const FitSpec c05 = load_fit_spec(kRoot + "/experiments/fits/case05.toml");
+  EXPECT_EQ(c05.model, "drum");
+  EXPECT_NE(c05.base_scene.find("experiments/study/case05.toml"), std::string::npos);
+}
