@@ -421,10 +421,14 @@ std::string nearest_key(const std::string& path) {
         k.path.compare(k.path.size() - path.size(), path.size(), path) == 0 &&
         k.path[k.path.size() - path.size() - 1] == '.')
       d = 1;
-    // So does the right leaf under a wrong table ("drum.rpm" for "operation.rpm").
+    // A truncated key ("drum.fill" for "drum.fill_fraction").
+    if (k.path.size() > path.size() && k.path.compare(0, path.size(), path) == 0) d = std::min<size_t>(d, 2);
+    // The right leaf under a wrong table ("drum.rpm" for "operation.rpm").
     const auto leaf_of = [](const std::string& p) { return p.substr(p.rfind('.') + 1); };
     if (path.find('.') != std::string::npos && leaf_of(path) == leaf_of(k.path))
       d = std::min(d, edit_distance(path, k.path) / 2 + 1);
+    // A bare leaf ("specularity" for "wall.specularity").
+    if (path.find('.') == std::string::npos) d = std::min(d, edit_distance(path, leaf_of(k.path)) + 1);
     if (d < best_d) {
       best_d = d;
       best = k.path;

@@ -359,7 +359,7 @@ TEST_P(EveryFrictionalModel, NonNegativeAndFiniteAtLimitStates) {
 
 INSTANTIATE_TEST_SUITE_P(Registry, EveryFrictionalModel,
                          ::testing::ValuesIn(frictional_viscosity_names()),
-                         [](const auto& info) { return info.param; });
+                         [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });
 
 TEST(FrictionRegistry, HasTheStudyModels) {
   const auto names = frictional_viscosity_names();
@@ -498,7 +498,7 @@ TEST_P(EveryWallModel, FiniteAndOpposesSlipAtLimitStates) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Registry, EveryWallModel, ::testing::ValuesIn(wall_model_names()),
-                         [](const auto& info) { return info.param; });
+                         [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });
 
 TEST(WallNormalStress, JohnsonJacksonUsesPfrOthersPs) {
   EXPECT_EQ(wall_normal_stress("johnson_jackson", 10.0, 3.0), 3.0);

@@ -1,0 +1,123 @@
+/// The built drumcal executable: `closures` and `check` output, exit status on bad input, --help.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <toml++/toml.h>
+
+#include <sys/wait.h>
+
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+namespace {
+
+const std::string kBinary = DRUMCAL_BINARY;
+const std::string kRoot = DRUMCAL_SOURCE_ROOT;
+
+struct CliRun {
+  int status = -1;
+  std::string out;  ///< stdout (stderr too when merged)
+};
+
+// Runs `args` with drumcal, capturing stdout; stderr goes to stdout when merge_stderr.
+CliRun drumcal(const std::string& args, bool merge_stderr = false) {
+  const std::string cmd = "'" + kBinary + "' " + args + (merge_stderr ? " 2>&1" : " 2>/dev/null");
+  CliRun r;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return r;
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
+  const int st = pclose(p);
+  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+
+std::string scene(const std::string& f) { return "'" + kRoot + "/experiments/study/" + f + "'"; }
+
+TEST(Cli, ClosuresPrintsEveryClosureAsJson) {
+  const CliRun r = drumcal("closures " + scene("case06.toml") +
+                       " --alpha 0.55 --theta 1e-4 --i2d 1 --wall-slip 0.05 --slip 0.01");
+  ASSERT_EQ(r.status, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  for (const char* k : {"g0", "p_s", "mu_s_col", "mu_s_kin", "lambda_s", "k_theta", "gamma_theta",
+                        "K_sg", "mu_fr", "p_fr", "tau_wall_collisional", "tau_wall_frictional",
+                        "phi_gs", "wall_theta_flux"})
+    EXPECT_TRUE(j.contains(k) && j[k].is_number()) << k;
+  for (const char* k : {"d_s", "rho_s", "rho_g", "mu_g", "e_s", "alpha_max", "k_lo", "k_hi",
+                        "alpha_split", "specularity", "friction_angle_deg", "g0_alpha_ratio",
+                        "i2d_floor_s2", "mu_fr_max_pas", "theta_min_m2s2", "slip_smoothing_ms"})
+    EXPECT_TRUE(j["parameters"].contains(k)) << k;
+  EXPECT_EQ(j["models"]["friction"], "proposed");
+  EXPECT_EQ(j["models"]["wall_solids"], "johnson_jackson");
+  EXPECT_EQ(j["parameters"]["friction_angle_deg"].get<double>(), 30.0);
+  EXPECT_EQ(j["parameters"]["k_lo"].get<double>(), 0.35);  // case06 at 20 rpm
+  // Independent values: g0 = 1/(1 - (0.55/0.63)^(1/3)) = 1/(1 - 0.9557382) = 22.5929 (below the
+  // regularisation point 0.995*0.63), p_s = alpha rho theta (1 + 2 alpha g0 (1+e)).
+  const double g0 = 1.0 / (1.0 - std::cbrt(0.55 / 0.63));
+  EXPECT_NEAR(j["g0"].get<double>(), g0, 1e-9 * g0);
+  EXPECT_NEAR(g0, 22.5948, 1e-3);
+  const double ps = 0.55 * 2500 * 1e-4 * (1 + 2 * 0.55 * g0 * 1.9);
+  EXPECT_NEAR(j["p_s"].get<double>(), ps, 1e-9 * ps);
+  // Proposed model: mu_fr = k_lo p_s (alpha 0.55 < split 0.6).
+  EXPECT_NEAR(j["mu_fr"].get<double>(), 0.35 * ps, 1e-9 * ps);
+  // Wall: N_f = p_s (proposed), delta 30 deg: tau_f = -p_s tan(30) 0.05/sqrt(0.05^2 + 1e-6).
+  EXPECT_NEAR(j["tau_wall_frictional"].get<double>(),
+              -ps * std::tan(M_PI / 6) * 0.05 / std::sqrt(0.0025 + 1e-6), 1e-9 * ps);
+}
+
+TEST(Cli, ClosuresHonoursSetAndTheJohnsonJacksonNormalStress) {
+  const CliRun r = drumcal("closures " + scene("case03.toml") +
+                       " --alpha 0.6 --theta 1e-4 --i2d 1e6 --wall-slip 0.05 --set wall.frictional=true"
+                       " --set operation.rpm=65");
+  ASSERT_EQ(r.status, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["models"]["friction"], "johnson_jackson");
+  EXPECT_EQ(j["state"]["rpm"].get<double>(), 65.0);
+  // Eq. 23: 0.05 * 0.1^2 / 0.03^5 = 20576.13 Pa; N_f = p_fr for this model.
+  EXPECT_NEAR(j["p_fr"].get<double>(), 20576.131687242803, 1e-6);
+  EXPECT_NEAR(j["wall_normal_stress"].get<double>(), 20576.131687242803, 1e-6);
+  EXPECT_EQ(j["models"]["wall_normal_stress"], "p_fr");
+}
+
+TEST(Cli, CheckPrintsTheResolvedSceneAsToml) {
+  const CliRun r = drumcal("check " + scene("case05.toml") + " --set operation.rpm=42");
+  ASSERT_EQ(r.status, 0) << r.out;
+  const toml::table t = toml::parse(r.out);
+  EXPECT_EQ(t["operation"]["rpm"].value<double>(), 42.0);
+  EXPECT_EQ(t["wall"]["specularity"].value<double>(), 0.25);
+  EXPECT_EQ(t["models"]["friction"]["k_lo"].value<double>(), 0.40);
+  EXPECT_EQ(t["numerics"]["regularisation"]["g0_alpha_ratio"].value<double>(), 0.995);
+  EXPECT_EQ(t["drum"]["diameter_m"].value<double>(), 0.1);
+}
+
+TEST(Cli, BadSceneExitsNonZeroWithTheMessage) {
+  const CliRun r = drumcal("check '" + kRoot + "/tests/data/scenes/fill_out_of_range.toml'", true);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.out.find("drumcal: error: "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("fill_out_of_range.toml:4"), std::string::npos) << r.out;
+  const CliRun c = drumcal("closures " + scene("case06.toml") + " --alpha 0.5 --theta 1e-4 --set wall.specularity=7", true);
+  EXPECT_EQ(c.status, 2);
+  EXPECT_NE(c.out.find("wall.specularity"), std::string::npos) << c.out;
+  const CliRun a = drumcal("closures " + scene("case06.toml") + " --alpha 1.5 --theta 1e-4", true);
+  EXPECT_EQ(a.status, 2);
+  EXPECT_NE(a.out.find("--alpha"), std::string::npos) << a.out;
+  const CliRun k = drumcal("keys --markdown");
+  EXPECT_EQ(k.status, 0);
+  EXPECT_NE(k.out.find("| `models.friction.k_lo` | float | `0.35` | [0, inf) s |"), std::string::npos);
+}
+
+TEST(Cli, HelpSaysWhatEachCommandDoes) {
+  const CliRun top = drumcal("--help");
+  EXPECT_EQ(top.status, 0);
+  EXPECT_NE(top.out.find("calibrate"), std::string::npos) << top.out;
+  for (const auto& [cmd, words] : std::vector<std::pair<std::string, std::string>>{
+           {"closures", "every closure value"}, {"check", "validate"}, {"keys", "every scene key"}}) {
+    const CliRun h = drumcal(cmd + " --help");
+    EXPECT_EQ(h.status, 0) << cmd;
+    EXPECT_NE(h.out.find(words), std::string::npos) << cmd << ": " << h.out;
+  }
+}
+
+}  // namespace
