@@ -133,6 +133,11 @@ LocalRun run_ceres(Engine& engine, const std::vector<double>& u0, const Optimize
   so.logging_type = ceres::SILENT;
   so.minimizer_progress_to_stdout = false;
   so.num_threads = 1;  // one residual block; the concurrency is inside the cost function
+  // With bounds, Ceres' trust-region minimizer follows each step with a projected line search
+  // that evaluates the gradient (here a full 2n+1-point finite-difference Jacobian) at every
+  // trial point; on an expensive model that multiplies the cost per iteration, so it is off
+  // unless asked for ([optimizer] bounds_line_search = true).
+  so.max_num_line_search_step_size_iterations = opt.bounds_line_search ? 20 : 0;
   BudgetCallback cb(&requested, budget, &budget_hit);
   so.callbacks.push_back(&cb);
   ceres::Solver::Summary summary;

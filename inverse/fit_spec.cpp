@@ -272,7 +272,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
                {"name", "max_evaluations", "max_iterations", "function_tolerance",
                 "parameter_tolerance", "gradient_tolerance", "fd_step", "covariance_fd_step",
                 "initial_step", "multistart", "multistart_design", "seed", "local_optimizer",
-                "failure_penalty_factor", "svd_flag_ratio"},
+                "failure_penalty_factor", "svd_flag_ratio", "bounds_line_search"},
                file, "optimizer.");
     if (auto n = o->get("name")) {
       try {
@@ -304,6 +304,11 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
     positive("initial_step", op.initial_step, 1.0);
     positive("failure_penalty_factor", op.failure_penalty_factor, 1e12);
     positive("svd_flag_ratio", op.svd_flag_ratio, 1.0);
+    if (auto n = o->get("bounds_line_search")) {
+      auto v = n->value<bool>();
+      if (!v) fail(file, line_of(n), "optimizer.bounds_line_search", "must be true or false");
+      op.bounds_line_search = *v;
+    }
     if (auto n = o->get("multistart_design")) {
       op.multistart_design = string(n, file, "optimizer.multistart_design");
       if (op.multistart_design != "lhs" && op.multistart_design != "random")

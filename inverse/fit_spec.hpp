@@ -70,6 +70,7 @@ struct OptimizerOptions {
   std::string local_optimizer = "bobyqa";  ///< local optimiser of mlsl_lds
   double failure_penalty_factor = 10.0;  ///< NLopt: failed point costs factor*max(1, worst ok misfit)
   double svd_flag_ratio = 1e-3;    ///< flag combinations with s_i/s_max below this
+  bool bounds_line_search = false; ///< Ceres: projected line search after each bounded step
 };
 
 struct FitSpec {
