@@ -224,7 +224,55 @@ SurfaceFit fit_surface(const LatticeField& alpha, double level, double omega, do
                  " everywhere (min " + fmt(vmin) + "): the drum is full";
     return fit;
   }
-  const auto lines = contour_lattice(alpha, level);
+  // The freeboard: the 4-connected region of lattice nodes with alpha < level that contains
+  // the top of the drum (nodes in the top tenth of the disc). Nodes below the level that are NOT
+  // connected to it (holes in the bed: an unsampled core of a PEPT occupancy field, noise) are
+  // raised to the level, so the contour at `level` is exactly the boundary of the freeboard: the
+  // free-surface iso-line itself is unchanged (its crossings lie on edges between a freeboard
+  // node and an original bed node) and holes inside the bed produce no contour.
+  LatticeField lat = alpha;
+  {
+    const int nx = lat.nx, ny = lat.ny;
+    std::vector<char> free(lat.v.size(), 0);
+    std::vector<int> stack;
+    double y_top = -1e300;
+    for (int j = 0; j < ny; ++j)
+      for (int i = 0; i < nx; ++i)
+        if (std::isfinite(lat.at(i, j))) y_top = std::max(y_top, lat.y0 + j * lat.h);
+    const double y_seed = y_top - 0.1 * radius;
+    for (int j = 0; j < ny; ++j)
+      for (int i = 0; i < nx; ++i) {
+        const double v = lat.at(i, j);
+        if (std::isfinite(v) && v < level && lat.y0 + j * lat.h >= y_seed) {
+          const int k = j * nx + i;
+          free[k] = 1;
+          stack.push_back(k);
+        }
+      }
+    if (stack.empty()) {
+      fit.reason = "no alpha_s < " + fmt(level) +
+                   " at the top of the drum: no freeboard (full drum or centrifuging bed)";
+      return fit;
+    }
+    while (!stack.empty()) {
+      const int k = stack.back();
+      stack.pop_back();
+      const int i = k % nx, j = k / nx;
+      const int nb[4][2] = {{i + 1, j}, {i - 1, j}, {i, j + 1}, {i, j - 1}};
+      for (const auto& q : nb) {
+        if (q[0] < 0 || q[0] >= nx || q[1] < 0 || q[1] >= ny) continue;
+        const int kk = q[1] * nx + q[0];
+        const double v = lat.v[kk];
+        if (!free[kk] && std::isfinite(v) && v < level) {
+          free[kk] = 1;
+          stack.push_back(kk);
+        }
+      }
+    }
+    for (size_t k = 0; k < lat.v.size(); ++k)
+      if (std::isfinite(lat.v[k]) && lat.v[k] < level && !free[k]) lat.v[k] = level;
+  }
+  const auto lines = contour_lattice(lat, level);
   const std::vector<Eigen::Vector2d>* best = nullptr;
   double best_len = 0;
   int n_closed = 0;
@@ -376,7 +424,9 @@ ActiveLayer active_layer(const DrumMesh& mesh, const Eigen::VectorXd& alpha,
     const double r = std::min(R, i * dr);
     if (r <= r_prev) continue;
     const double u = line.ut_at(r);
-    if (!std::isfinite(u)) { r_prev = r; u_prev = u; continue; }
+    // No solids here (an unsampled region of a PEPT field): keep the last finite value, so a
+    // sign change across the gap is found by linear interpolation over it.
+    if (!std::isfinite(u)) continue;
     if (std::isfinite(u_prev) && u_prev < 0 && u >= 0) {
       al.r_zero_m = r_prev + (r - r_prev) * (-u_prev) / (u - u_prev);
       al.thickness_m = al.r_zero_m - al.r_surface_m;

@@ -12,8 +12,11 @@
 ///  - Bed surface: the alpha_s = iso_level iso-line (0.3) of the cell field, interpolated with
 ///    DrumMesh::interpolate (bilinear in r, theta), resampled on a fine Cartesian lattice and
 ///    contoured by marching squares, restricted to r <= R - wall_margin (the DEM targets use
-///    r <= R - d with d = 3 mm). Of the contour pieces, the longest OPEN one (both ends on the
-///    r = R - wall_margin circle) is the free surface; closed islands are ignored.
+///    r <= R - d with d = 3 mm). The free surface is the boundary of the freeboard, the connected
+///    region of alpha < iso_level that contains the top of the drum: holes below the level that
+///    are not connected to it (an unsampled core in a PEPT occupancy field) are filled first.
+///    Of the contour pieces, the longest OPEN one (both ends on the r = R - wall_margin circle)
+///    is the free surface; closed islands (e.g. airborne blobs) are ignored.
 ///    Its two end points define the chord.
 ///  - Dynamic angle of repose: orthogonal (total) least-squares line through the part of the
 ///    iso-line whose projection on the chord lies in the middle fit_fraction (0.6) of the chord.

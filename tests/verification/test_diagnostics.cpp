@@ -98,6 +98,22 @@ TEST(Diagnostics, SharpStepBedAngle) {
   EXPECT_NEAR(f.angle_deg, 35.0, 0.5);
 }
 
+TEST(Diagnostics, HoleInTheBedDoesNotMoveTheSurface) {
+  // An empty core in the bed (as in a short PEPT recording, where the tracers never visit the
+  // centre of circulation) must not produce a surface: the angle stays that of the bed.
+  DiagnosticsSpec spec;
+  const DrumMesh m = DrumMesh::build(kR, 2.5e-3);
+  auto a = tilted_bed(m, 30.0, {0.0, -0.012}, 2e-3);
+  const SurfaceFit ref = angle_of_repose(m, a, 2.0, 0.3, spec);
+  const Eigen::Vector2d eye(0.012, -0.028);
+  for (int c = 0; c < m.num_cells(); ++c)
+    if ((m.centroid(c) - eye).norm() < 0.011) a[c] = 0.0;
+  const SurfaceFit f = angle_of_repose(m, a, 2.0, 0.3, spec);
+  ASSERT_TRUE(ref.ok && f.ok) << f.reason;
+  EXPECT_NEAR(f.angle_deg, ref.angle_deg, 1e-9);
+  EXPECT_NEAR(f.angle_deg, 30.0, 0.1);
+}
+
 TEST(Diagnostics, RigidRotationProfileAndSign) {
   DiagnosticsSpec spec;
   const DrumMesh m = DrumMesh::build(kR, 2.5e-3);

@@ -1,0 +1,188 @@
+/// drumcal targets TRACERS... [--drum FILE] --out FILE: PEPT tracer trajectories in, calibration
+/// targets out, measured with the forward model's own diagnostics (issue 8).
+#include <chrono>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "commands.hpp"
+#include "core/flow_field.hpp"
+#include "output/atomic_file.hpp"
+#include "output/plots.hpp"
+#include "output/progress.hpp"
+#include "output/vtk_writer.hpp"
+#include "pept/pept_targets.hpp"
+#include "scene/input_error.hpp"
+
+namespace drumcal::app {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct TargetsOptions {
+  std::vector<std::string> tracers;
+  std::string drum, out, units, sense, plots, label = "tracer trajectories";
+  double rpm = 0, radius = 0, alpha_bulk = 0;
+  std::vector<double> centre, axis, up;
+  bool append = false, no_plots = false;
+  pept::TargetsSettings settings;
+};
+
+std::string utc_now() {
+  const std::time_t t = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+  return buf;
+}
+
+std::string rpm_tag(double rpm) {
+  std::ostringstream os;
+  os << rpm;
+  return os.str() + "rpm";
+}
+
+Eigen::Vector3d vec(const std::vector<double>& v, const std::string& opt) {
+  if (v.size() != 3) throw InputError(opt + ": give three numbers, e.g. " + opt + " 0,0,1");
+  return {v[0], v[1], v[2]};
+}
+
+void run(const TargetsOptions& o) {
+  pept::DrumHeader h;
+  std::string where = "command line";
+  if (!o.drum.empty()) {
+    h = pept::read_drum_header(o.drum);
+    where = o.drum + " / command line";
+  }
+  if (!o.units.empty()) h.units = o.units;
+  if (o.rpm != 0) {
+    if (!(o.rpm > 0)) throw InputError("--rpm: must be > 0 (the sense is --sense ccw|cw)");
+    h.rpm = o.rpm;
+  }
+  if (!o.sense.empty()) h.sense = o.sense;
+  if (o.radius != 0) h.radius = o.radius;
+  if (o.alpha_bulk != 0) h.alpha_bulk = o.alpha_bulk;
+  if (!o.centre.empty()) h.centre = vec(o.centre, "--centre");
+  if (!o.axis.empty()) h.axis = vec(o.axis, "--axis");
+  if (!o.up.empty()) h.up = vec(o.up, "--up");
+  pept::validate_header(h, where);
+  for (const auto& f : o.tracers)
+    if (!fs::exists(f)) throw InputError(f + ": tracer file not found");
+
+  const fs::path out(o.out);
+  const std::string out_dir = out.parent_path().empty() ? "." : out.parent_path().string();
+  ensure_writable_directory(out_dir);
+  const fs::path json_path = fs::path(out).replace_extension(".json");
+  const std::string plots_dir =
+      o.plots.empty() ? (out.parent_path() / (out.stem().string() + "_plots")).string() : o.plots;
+  if (!o.no_plots) ensure_writable_directory(plots_dir);
+
+  ProgressLine progress("targets " + rpm_tag(h.rpm) + " bootstrap", o.settings.bootstrap, "rep");
+  const auto t0 = std::chrono::steady_clock::now();
+  const pept::SpeedTargets s = pept::build_speed_targets(o.tracers, h, o.settings, &progress);
+  progress.finish();
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  const std::string tag = rpm_tag(h.rpm);
+  if (!o.no_plots) {
+    FlowField ff;
+    ff.resize(s.mesh.num_cells());
+    ff.alpha_s = s.field.alpha;
+    ff.us_x = s.field.ux;
+    ff.us_y = s.field.uy;
+    write_vtu((fs::path(plots_dir) / ("occupancy_" + tag + ".vtu")).string(), s.mesh, ff, 0.0,
+              {{"occupancy_s_per_m2", s.field.occupancy}});
+    FlowPlotOptions po;
+    po.title = o.label + ", " + tag + ": solids fraction from occupancy (" +
+               std::to_string(s.files.size()) + " file(s), " + std::to_string(s.samples) + " samples)";
+    po.field_label = "alpha_s from occupancy";
+    po.colour_max = std::max(0.63, s.field.alpha.maxCoeff());
+    plot_flow_pattern(plots_dir, "occupancy_" + tag, s.mesh, s.field.alpha, s.field.ux, s.field.uy,
+                      s.diag, po);
+    ProfileSeries ps;
+    ps.label = "u_t from trajectories (+- 1 bootstrap sd)";
+    for (const auto& p : s.profile) {
+      ps.r_over_R.push_back(p.r_over_R);
+      ps.u_t.push_back(p.u_t);
+      ps.sigma.push_back(p.sigma);
+    }
+    std::ostringstream title;
+    title << o.label << ", " << tag << ": velocity profile on the 30-degree line";
+    plot_profiles(plots_dir, "profile_" + tag, {ps}, s.omega, s.mesh.radius(), title.str());
+  }
+
+  std::string doc;
+  if (o.append && fs::exists(json_path)) {
+    std::ifstream in(json_path);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    doc = ss.str();
+  }
+  doc = pept::merge_speed_document(doc, pept::speed_json(s, o.settings), o.label, utc_now());
+  write_text_atomically(json_path.string(), doc);
+
+  std::ostringstream msg;
+  msg.precision(4);
+  msg << "drumcal targets: " << tag << ", " << s.samples << " samples in " << s.n_blocks
+      << " blocks of " << s.block_s << " s, window " << 2 * s.window_m + 1 << " samples, "
+      << s.mesh.num_cells() << " cells, " << wall << " s\n";
+  if (s.diag.surface.ok)
+    msg << "  angle of repose " << s.diag.surface.angle_deg << " +- " << s.angle_sigma_deg
+        << " deg (bootstrap sd, " << s.n_boot_angle_ok << "/" << s.n_boot << " replicates ok)\n";
+  if (s.diag.active_layer.ok)
+    msg << "  active layer " << s.diag.active_layer.thickness_m * 1e3 << " +- " << s.layer_sigma_m * 1e3
+        << " mm (" << s.n_boot_layer_ok << "/" << s.n_boot << ")\n";
+  else
+    msg << "  no active layer: " << s.diag.active_layer.reason << "\n";
+  msg << "  profile: " << s.profile.size() << " points; details in " << json_path.string() << "\n";
+  std::cerr << msg.str();
+  if (!s.diag.surface.ok)
+    throw std::runtime_error("no angle of repose from the trajectories (" + s.diag.surface.reason +
+                             "); " + o.out + " not written, see " + json_path.string());
+  write_text_atomically(o.out, pept::targets_toml(doc));
+  std::cerr << "  wrote " << o.out << "\n";
+}
+
+}  // namespace
+
+void register_targets(CLI::App& app) {
+  auto o = std::make_shared<TargetsOptions>();
+  auto* cmd = app.add_subcommand(
+      "targets",
+      "Process PEPT tracer trajectories (CSV t_s,x,y,z[,id]) into calibration targets with the "
+      "forward model's own diagnostics: angle of repose at the alpha_s = 0.3 iso-line of the "
+      "occupancy field, the 30-degree velocity profile and the active layer, with block-bootstrap "
+      "standard deviations. Writes a targets TOML that 'drumcal fit' reads, a JSON with all "
+      "details beside it, and PNG/VTU pictures. One speed per run; --append adds a speed to an "
+      "existing output.");
+  cmd->add_option("tracers", o->tracers, "tracer CSV files (one speed)")->required();
+  cmd->add_option("--drum", o->drum, "drum header TOML ([drum] units, centre, radius, axis, up, rpm, sense, alpha_bulk)");
+  cmd->add_option("--out", o->out, "targets TOML to write (a .json with details goes beside it)")->required();
+  cmd->add_option("--units", o->units, "units of the positions, centre and radius")->check(CLI::IsMember({"m", "mm"}));
+  cmd->add_option("--rpm", o->rpm, "rotation speed [rpm], > 0");
+  cmd->add_option("--sense", o->sense, "rotation sense seen from the +axis side")->check(CLI::IsMember({"ccw", "cw"}));
+  cmd->add_option("--radius", o->radius, "drum radius (in --units)");
+  cmd->add_option("--centre", o->centre, "drum centre x,y,z (in --units)")->delimiter(',')->expected(3);
+  cmd->add_option("--axis", o->axis, "drum axis x,y,z")->delimiter(',')->expected(3);
+  cmd->add_option("--up", o->up, "vertical x,y,z")->delimiter(',')->expected(3);
+  cmd->add_option("--alpha-bulk", o->alpha_bulk, "bulk solids fraction of the bed (default 0.6)");
+  cmd->add_option("--cell-size", o->settings.cell_size_m, "occupancy grid cell size [m] (default 0.005)");
+  cmd->add_option("--window-s", o->settings.window_s, "velocity fit window [s] (default 0.021)");
+  cmd->add_option("--block-s", o->settings.block_s, "bootstrap block length [s] (default: one revolution)");
+  cmd->add_option("--bootstrap", o->settings.bootstrap, "bootstrap replicates (default 200)");
+  cmd->add_option("--seed", o->settings.seed, "bootstrap random seed (default 1)");
+  cmd->add_option("--use-fraction", o->settings.use_fraction, "use the first fraction of each recording, (0,1]");
+  cmd->add_option("--profile-points", o->settings.spec.profile_points, "profile samples from r = 0 to R (default 21)");
+  cmd->add_option("--wall-margin", o->settings.options.wall_margin_m,
+                  "the surface iso-line is cut at r = R - margin [m] (default max(0.003, cell size))");
+  cmd->add_option("--label", o->label, "what the data are (goes into provenance.label)");
+  cmd->add_option("--plots", o->plots, "folder for PNG/VTU pictures (default: <out stem>_plots)");
+  cmd->add_flag("--no-plots", o->no_plots, "skip pictures");
+  cmd->add_flag("--append", o->append, "add/replace this speed in an existing --out (via its .json)");
+  cmd->callback([o] { run(*o); });
+}
+
+}  // namespace drumcal::app
