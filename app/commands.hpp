@@ -16,4 +16,5 @@ void register_check(CLI::App& app);
 void register_keys(CLI::App& app);
 void register_ensemble(CLI::App& app);
 void register_fit(CLI::App& app);
+void register_targets(CLI::App& app);
 }  // namespace drumcal::app

@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   drumcal::app::register_keys(app);
   drumcal::app::register_ensemble(app);
   drumcal::app::register_fit(app);
+  drumcal::app::register_targets(app);
 
   try {
     app.parse(argc, argv);
