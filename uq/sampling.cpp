@@ -87,9 +87,14 @@ std::vector<double> unit_design(Sequence seq, Scramble scramble, long n, int dim
         for (int d = 0; d < dim; ++d) scr.push_back(make_scramble(rng));
       if (scramble == Scramble::kDigitalShift)
         for (int d = 0; d < dim; ++d) shifts.push_back(rng());
+      // Boost skips the all-zero point. Unscrambled, that is what we want (a zero coordinate
+      // maps to an infinite quantile of unbounded inputs). Scrambled, the zero point is an
+      // ordinary point of the randomised net, so it is put back first: then every prefix of
+      // 2^m points is a complete scrambled (t, m, s)-net.
+      const bool with_zero = scramble != Scramble::kNone;
       for (long i = 0; i < n; ++i)
         for (int d = 0; d < dim; ++d) {
-          std::uint64_t x = gen();
+          std::uint64_t x = (with_zero && i == 0) ? 0 : gen();
           if (scramble == Scramble::kOwen) x = scr[d].apply(x);
           else if (scramble == Scramble::kDigitalShift) x ^= shifts[d];
           out[i * dim + d] = to_unit(x);

@@ -8,7 +8,9 @@
 ///    numbers m "for Sobol sequences in up to 21201 dimensions" are "taken from S. Joe and F. Y.
 ///    Kuo, Constructing Sobol sequences with better two-dimensional projections, SIAM J. Sci.
 ///    Comput. 30, 2635-2654 (2008)" (file new-joe-kuo-6.21201), cut to 3667 dimensions.
-///    Boost skips the all-zero first point, so point 0 of our sequence is (1/2, ..., 1/2).
+///    Boost skips the all-zero first point, so point 0 of the unscrambled sequence is
+///    (1/2, ..., 1/2); scrambled sequences put the (scrambled) zero point back first, so that
+///    every prefix of 2^m points is a complete randomised net.
 ///  - Optional scrambling of the Sobol points (written by hand, see sampling.cpp: Boost.Random
 ///    offers none): a random digital shift, or an Owen-type random linear matrix scramble
 ///    (Matousek 1998) followed by a digital shift.
