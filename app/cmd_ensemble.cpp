@@ -6,7 +6,7 @@
 #include <memory>
 #include <string>
 
-#include "analytic_models.hpp"
+#include "benchmark_models.hpp"
 #include "commands.hpp"
 #include "ensemble_mpi.hpp"
 #include "forward/drum_model.hpp"

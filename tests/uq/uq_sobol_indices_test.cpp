@@ -4,7 +4,7 @@
 #include <cmath>
 #include <string>
 
-#include "analytic_models.hpp"
+#include "benchmark_models.hpp"
 #include "uq_test_util.hpp"
 
 using namespace drumcal::uq;

@@ -8,7 +8,7 @@
 #include <fstream>
 #include <string>
 
-#include "analytic_models.hpp"
+#include "benchmark_models.hpp"
 #include "scene/input_error.hpp"
 #include "study.hpp"
 #include "study_spec.hpp"

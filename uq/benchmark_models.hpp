@@ -1,5 +1,5 @@
 #pragma once
-/// \file analytic_models.hpp
+/// \file benchmark_models.hpp
 /// Analytic benchmark models with known Sobol indices, exposed as ForwardModels so that the
 /// whole UQ chain (design, ensemble, estimators, outputs) can be checked against exact answers.
 ///

@@ -1,4 +1,4 @@
-#include "analytic_models.hpp"
+#include "benchmark_models.hpp"
 
 #include <chrono>
 #include <cmath>
