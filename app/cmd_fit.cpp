@@ -59,6 +59,7 @@ void print_header(const inv::FitSpec& spec, const inv::Targets& targets, const F
             << (spec.base_scene.empty() ? "" : "  (base scene " + spec.base_scene + ")") << "\n"
             << "  targets   " << targets.file
             << (targets.provenance.label.empty() ? "" : "  [" + targets.provenance.label + "]")
+            << "  (" << targets.checksums_verified << " file checksum(s) verified)"
             << "\n  speeds   ";
   for (double s : spec.speeds) std::cout << " " << s;
   std::cout << " rpm;  parameters:";
@@ -83,6 +84,7 @@ void run(const FitCli& cli) {
     }
   }
   const inv::Targets targets = inv::load_targets(spec.targets_file);
+  for (const auto& w : targets.warnings) std::cerr << "drumcal: warning: " << w << "\n";
   for (double rpm : spec.speeds)
     targets.at(rpm, input_location(spec.file, 0, "targets.speeds"));  // validate before work
   const std::string out =

@@ -70,7 +70,7 @@ Engine::Engine(const ForwardModel& model, Fidelity fidelity, const Targets& targ
     const SpeedTarget* st = speed_targets_[s];
     const double rpm = space_.speeds()[s];  // exactly the speed the cases carry
     const std::string tag = "@" + fmt(rpm) + "rpm";
-    if (w_angle_ > 0)
+    if (w_angle_ > 0 && std::isfinite(st->angle_deg))
       info_.push_back({"angle" + tag, "angle", rpm, 0, st->angle_deg, st->angle_sigma_deg,
                        w_angle_});
     if (w_profile_ > 0)

@@ -255,6 +255,8 @@ std::string fit_json_text(const FitResult& r, const FitSpec& spec, const Targets
   json files = json::array();
   for (const auto& f : targets.provenance.files) files.push_back({{"file", f.file}, {"sha256", f.sha256}});
   prov["files"] = files;
+  prov["checksums_verified"] = targets.checksums_verified;
+  prov["checksum_warnings"] = targets.warnings;
   j["targets"] = {{"file", targets.file}, {"speeds", spec.speeds}, {"provenance", prov}};
   json fo = json::array();
   for (const auto& [k, v] : spec.fidelity.overrides) fo.push_back(k + "=" + v);

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "pept/sha256.hpp"
 #include "scene/input_error.hpp"
 
 namespace drumcal::inverse {
@@ -260,8 +261,14 @@ Targets parse_targets(const std::string& text, const std::string& file,
     for (const auto& o : t.speeds)
       if (std::fabs(o.rpm - s.rpm) < 1e-9)
         fail(file, l, pre + "rpm", "speed " + std::to_string(s.rpm) + " rpm appears twice");
-    s.angle_deg = get_number(*st, "angle_of_repose_deg", file, pre + "angle_of_repose_deg", l);
-    if (!(s.angle_deg > -90 && s.angle_deg < 90))
+    {
+      const toml::node* an = st->get("angle_of_repose_deg");
+      if (!an) fail(file, l, pre + "angle_of_repose_deg", "missing (a number, or nan for none)");
+      auto v = an->value<double>();
+      if (!v) fail(file, line_of(an), pre + "angle_of_repose_deg", "must be a number (or nan)");
+      s.angle_deg = *v;
+    }
+    if (!std::isnan(s.angle_deg) && !(s.angle_deg > -90 && s.angle_deg < 90))
       fail(file, line_of(st->get("angle_of_repose_deg")), pre + "angle_of_repose_deg",
            "must be in (-90, 90) degrees");
     s.angle_sigma_deg = get_number(*st, "angle_sigma_deg", file, pre + "angle_sigma_deg", l);
@@ -324,7 +331,30 @@ Targets load_targets(const std::string& path) {
   std::stringstream ss;
   ss << in.rdbuf();
   const fs::path base = fs::path(path).parent_path();
-  return parse_targets(ss.str(), path, base.empty() ? "." : base.string());
+  Targets t = parse_targets(ss.str(), path, base.empty() ? "." : base.string());
+  for (const auto& f : t.provenance.files) {
+    if (f.sha256.empty()) continue;
+    fs::path p(f.file);
+    if (p.is_relative()) p = (base.empty() ? fs::path(".") : base) / p;
+    std::error_code ec;
+    if (!fs::exists(p, ec)) {
+      t.warnings.push_back(path + ": provenance file '" + f.file + "' not found at " + p.string() +
+                           "; its checksum is not verified");
+      continue;
+    }
+    try {
+      const std::string h = pept::sha256_file(p.string());
+      if (h != f.sha256)
+        t.warnings.push_back(path + ": provenance file '" + f.file + "' has sha256 " + h +
+                             ", the targets file records " + f.sha256 +
+                             " (the data changed since the targets were written?)");
+      else
+        ++t.checksums_verified;
+    } catch (const std::exception& e) {
+      t.warnings.push_back(path + ": cannot hash '" + p.string() + "': " + e.what());
+    }
+  }
+  return t;
 }
 
 }  // namespace drumcal::inverse

@@ -21,7 +21,7 @@
 ///
 ///     [[speed]]
 ///     rpm = 20.0
-///     angle_of_repose_deg = 29.35
+///     angle_of_repose_deg = 29.35      # nan: no angle target at this speed
 ///     angle_sigma_deg = 0.5
 ///     active_layer_m = 0.0140          # optional
 ///     active_layer_sigma_m = 0.002     # optional (needed when the active layer is fitted)
@@ -45,7 +45,7 @@ struct ProfileTarget {
 
 struct SpeedTarget {
   double rpm = 0;
-  double angle_deg = 0;
+  double angle_deg = 0;        ///< NaN: no angle target at this speed (its residual is left out)
   double angle_sigma_deg = 0;
   std::optional<double> active_layer_m;
   std::optional<double> active_layer_sigma_m;
@@ -72,6 +72,10 @@ struct Targets {
   std::string file;  ///< the targets file path
   TargetProvenance provenance;
   std::vector<SpeedTarget> speeds;  ///< in file order, rpm unique
+  /// Checksum findings: each provenance file with a sha256 is hashed (relative paths from the
+  /// targets file's folder); a mismatch or a missing file is a warning here, not an error.
+  std::vector<std::string> warnings;
+  int checksums_verified = 0;
 
   /// The target at `rpm` (matched to 1e-9 rpm). Throws InputError naming `requested_by` (e.g.
   /// "fit.toml: key 'targets.speeds'") and the speeds available when there is none.

@@ -79,6 +79,8 @@ TEST(InverseInputs, BundledDemTargetsLoadWithTheStatedUncertaintyPolicy) {
   // Point 7 (u_t = 0.01063): the 0.01 m/s floor wins.
   EXPECT_DOUBLE_EQ(s20.profile[6].sigma, 0.01);
   EXPECT_DOUBLE_EQ(*t.at(65, "test").active_layer_m, 0.0163);
+  EXPECT_EQ(t.checksums_verified, 7);  // the copied CSV/JSON files match their recorded sha256
+  EXPECT_TRUE(t.warnings.empty()) << t.warnings.front();
   const std::string e = error_of([&] { t.at(30, "fit.toml: key 'targets.speeds'"); });
   EXPECT_NE(e.find("speed 30 rpm is not in targets file"), std::string::npos) << e;
   EXPECT_NE(e.find("fit.toml"), std::string::npos) << e;
@@ -120,6 +122,11 @@ TEST(InverseInputs, TargetsValidationNamesFileKeyAndRange) {
             "profile_csv = \"does_not_exist.csv\"\n");
   EXPECT_NE(e.find("cannot open profile CSV"), std::string::npos) << e;
 
+  // nan: no angle target at this speed (allowed); a number out of range is not.
+  EXPECT_EQ(parse("[[speed]]\nrpm = 20\nangle_of_repose_deg = nan\nangle_sigma_deg = 0.5\n"), "NO ERROR");
+  e = parse("[[speed]]\nrpm = 20\nangle_of_repose_deg = 95\nangle_sigma_deg = 0.5\n");
+  EXPECT_NE(e.find("(-90, 90)"), std::string::npos) << e;
+
   // A valid inline profile passes.
   EXPECT_EQ(parse("[[speed]]\nrpm = 20\nangle_of_repose_deg = 30\nangle_sigma_deg = 0.5\n"
                   "profile = [[0.2, -0.1, 0.01], [0.5, 0.05, 0.01]]\n"),
@@ -138,6 +145,14 @@ TEST(InverseInputs, ProfileCsvWithOwnSigmaPolicy) {
   ASSERT_EQ(t.speeds[0].profile.size(), 2u);
   EXPECT_DOUBLE_EQ(t.speeds[0].profile[0].sigma, 0.05);  // stderr column largest
   EXPECT_DOUBLE_EQ(t.speeds[0].profile[1].sigma, 0.02);  // absolute floor
+  // A recorded checksum that does not match is a warning, not an error.
+  std::ofstream(dir / "t2.toml") << "[provenance]\nsource = \"s\"\nhow = \"h\"\n"
+                                    "files = [ { file = \"p.csv\", sha256 = \"00ff\" } ]\n"
+                                    "[[speed]]\nrpm = 10\nangle_of_repose_deg = 30\nangle_sigma_deg = 1\n";
+  const Targets t2 = load_targets((dir / "t2.toml").string());
+  ASSERT_EQ(t2.warnings.size(), 1u);
+  EXPECT_NE(t2.warnings[0].find("p.csv' has sha256"), std::string::npos) << t2.warnings[0];
+  EXPECT_EQ(t2.checksums_verified, 0);
   fs::remove_all(dir);
 }
 
