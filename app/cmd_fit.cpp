@@ -135,7 +135,7 @@ void run(const FitCli& cli) {
   inv::write_compare_outputs(out, entries, spec, &warnings);
   std::cout << "\noptimizer comparison (" << spec.file << "):\n" << inv::compare_table(entries);
   for (const auto& w : warnings) std::cerr << "drumcal: warning: " << w << "\n";
-  std::cout << "\n  wrote " << out << "/compare.csv, compare.json, compare_curves.csv, compare.png"
+  std::cout << "\n  wrote " << out << "/compare.csv, compare.json, compare_curves.csv, compare.png, compare_points.png"
             << " and one folder per optimizer" << std::endl;
 }
 

@@ -312,12 +312,12 @@ void write_fit_outputs(const std::string& dir, const FitResult& r, const FitSpec
   const std::string head = "set terminal @TERMINAL@\nset output @OUTPUT@\nset logscale y\nset grid\n"
                            "set key top right\nset ylabel 'misfit = 0.5 sum r^2'\n";
   plot("misfit_vs_evaluations.png",
-       data + head + "set title \"" + title + ": " + r.optimizer + "\" noenhanced\n"
+       data + head + "set title \"" + title + ": " + r.optimizer + "\" noenhanced font ',10'\n"
        "set xlabel 'evaluation (parameter point)'\n"
        "plot $all using 1:3 with points pt 7 ps 0.5 title 'evaluated', "
        "$best using 1:3 with steps lw 2 title 'best so far'\n");
   plot("misfit_vs_wall_time.png",
-       data + head + "set title \"" + title + ": " + r.optimizer + "\" noenhanced\n"
+       data + head + "set title \"" + title + ": " + r.optimizer + "\" noenhanced font ',10'\n"
        "set xlabel 'wall time [s]'\n"
        "plot $all using 2:3 with points pt 7 ps 0.5 title 'evaluated', "
        "$best using 2:3 with steps lw 2 title 'best so far'\n");
@@ -332,7 +332,7 @@ void write_fit_outputs(const std::string& dir, const FitResult& r, const FitSpec
   }
   plot("angle_fit.png",
        "$a << EOD\n" + ang.str() + "EOD\nset terminal @TERMINAL@\nset output @OUTPUT@\nset grid\n"
-       "set title \"" + title + ": angle of repose\" noenhanced\nset xlabel 'drum speed [rpm]'\n"
+       "set title \"" + title + ": angle of repose\" noenhanced font ',10'\nset xlabel 'drum speed [rpm]'\n"
        "set ylabel 'dynamic angle of repose [deg]'\nset key top left\nset offsets 5,5,1,1\n"
        "plot $a using 1:2:3 with yerrorbars pt 7 lc rgb 'black' title 'target +- sigma', "
        "$a using 1:4 with linespoints pt 5 lw 2 lc rgb 'red' title 'fitted', "
@@ -357,7 +357,7 @@ void write_fit_outputs(const std::string& dir, const FitResult& r, const FitSpec
          "$t << EOD\n" + tg.str() + "EOD\n$f << EOD\n" + fit.str() + "EOD\n$s << EOD\n" +
              start.str() +
              "EOD\nset terminal @TERMINAL@\nset output @OUTPUT@\nset grid\n"
-             "set title \"" + title + ": profile at " + g(spec.speeds[s]) + " rpm\" noenhanced\n"
+             "set title \"" + title + ": profile at " + g(spec.speeds[s]) + " rpm\" noenhanced font ',10'\n"
              "set xlabel 'r/R along the 30-degree line'\nset ylabel 'u_t [m/s]'\n"
              "set key top left\nset xrange [0:1]\n"
              "plot $t using 1:2:3 with yerrorbars pt 7 lc rgb 'black' title 'target +- sigma', "
@@ -473,20 +473,34 @@ void write_compare_outputs(const std::string& dir, const std::vector<CompareEntr
   write_text_atomically((fs::path(dir) / "compare_curves.csv").string(), curves.str());
   write_text_atomically((fs::path(dir) / "compare.json").string(), j.dump(2) + "\n");
 
-  std::string script, plots;
+  // Distinct colours and dash types (gnuplot's default cycle repeats after 8).
+  static const char* kColors[] = {"#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd",
+                                  "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"};
+  std::string script, plots_t, plots_n;
   for (size_t k = 0; k < entries.size(); ++k) {
     script += "$c" + std::to_string(k) + " << EOD\n";
     for (const auto& c : best_curve(entries[k].result))
-      if (c.best > 0 && c.time_s > 0) script += g(c.time_s, 8) + " " + g(c.best, 10) + "\n";
+      if (c.best > 0 && c.time_s > 0)
+        script += g(c.time_s, 8) + " " + g(c.best, 10) + " " + std::to_string(c.index + 1) + "\n";
     script += "EOD\n";
-    plots += std::string(k ? ", " : "") + "$c" + std::to_string(k) +
-             " using 1:2 with steps lw 2 title '" + entries[k].optimizer + "'";
+    const std::string style = " with steps lw 2 lc rgb '" + std::string(kColors[k % 10]) + "' dt " +
+                              std::to_string(1 + static_cast<int>(k / 10)) + " title '" +
+                              entries[k].optimizer + "'";
+    plots_t += std::string(k ? ", " : "") + "$c" + std::to_string(k) + " using 1:2" + style;
+    plots_n += std::string(k ? ", " : "") + "$c" + std::to_string(k) + " using 3:2" + style;
   }
-  script += "set terminal @TERMINAL@\nset output @OUTPUT@\nset logscale xy\nset grid\n"
-            "set title \"" + gp_escape(spec.title.empty() ? spec.file : spec.title) +
-            ": misfit reached against wall time\" noenhanced\n"
-            "set xlabel 'wall time [s]'\nset ylabel 'best misfit so far (0.5 sum r^2)'\n"
-            "set key top right noenhanced\nplot " + plots + "\n";
+  const std::string ttl = gp_escape(spec.title.empty() ? spec.file : spec.title);
+  const std::string common = "set terminal @TERMINAL@\nset output @OUTPUT@\nset logscale xy\nset grid\n"
+                             "set ylabel 'best misfit so far (0.5 sum r^2)'\nset key top right noenhanced\n";
+  std::string script_n = script + common + "set title \"" + ttl +
+                         ":\\nmisfit reached against evaluations\" noenhanced font ',10'\n"
+                         "set xlabel 'parameter points evaluated'\nplot " + plots_n + "\n";
+  script += common + "set title \"" + ttl + ":\\nmisfit reached against wall time\" noenhanced font ',10'\n"
+            "set xlabel 'wall time [s]'\nplot " + plots_t + "\n";
+  {
+    std::string w2;
+    if (!run_gnuplot(script_n, (fs::path(dir) / "compare_points.png").string(), &w2)) warnings->push_back(w2);
+  }
   std::string w;
   if (!run_gnuplot(script, (fs::path(dir) / "compare.png").string(), &w)) warnings->push_back(w);
 }

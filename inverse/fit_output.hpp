@@ -32,7 +32,8 @@ struct CompareEntry {
 };
 
 /// compare.csv (one row per optimiser), compare_curves.csv (best misfit against wall time and
-/// points, per optimiser), compare.json (both) and compare.png (best misfit against wall time).
+/// points, per optimiser), compare.json (both), compare.png (best misfit against wall time) and
+/// compare_points.png (against parameter points evaluated).
 void write_compare_outputs(const std::string& dir, const std::vector<CompareEntry>& entries,
                            const FitSpec& spec, std::vector<std::string>* warnings);
 std::string compare_table(const std::vector<CompareEntry>& entries);
