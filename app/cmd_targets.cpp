@@ -25,12 +25,53 @@ namespace fs = std::filesystem;
 
 struct TargetsOptions {
   std::vector<std::string> tracers;
-  std::string drum, out, units, sense, plots, label = "tracer trajectories";
+  std::string drum, out, units, sense, plots, reference_profile, label = "tracer trajectories";
   double rpm = 0, radius = 0, alpha_bulk = 0;
   std::vector<double> centre, axis, up;
   bool append = false, no_plots = false;
   pept::TargetsSettings settings;
 };
+
+/// A reference profile for the picture: CSV with a header naming r_over_R and u_t_m_s (and
+/// optionally u_t_stderr_m_s), e.g. the DEM targets' profile_*rpm.csv.
+ProfileSeries read_reference_profile(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path + ": cannot open reference profile (--reference-profile)");
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> cols;
+  {
+    std::stringstream ss(line);
+    std::string c;
+    while (std::getline(ss, c, ',')) cols.push_back(c);
+  }
+  int cr = -1, cu = -1, cs = -1;
+  for (int i = 0; i < static_cast<int>(cols.size()); ++i) {
+    if (cols[i] == "r_over_R") cr = i;
+    if (cols[i] == "u_t_m_s" || cols[i] == "u_t") cu = i;
+    if (cols[i] == "u_t_stderr_m_s") cs = i;
+  }
+  if (cr < 0 || cu < 0) throw InputError(path + ":1: the header must name r_over_R and u_t_m_s");
+  ProfileSeries s;
+  s.label = "reference: " + std::filesystem::path(path).filename().string();
+  s.points_only = true;
+  int n = 1;
+  while (std::getline(in, line)) {
+    ++n;
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    std::string c;
+    while (std::getline(ss, c, ',')) f.push_back(c);
+    try {
+      s.r_over_R.push_back(std::stod(f.at(cr)));
+      s.u_t.push_back(std::stod(f.at(cu)));
+    } catch (const std::exception&) {
+      throw InputError(path + ":" + std::to_string(n) + ": not a number in r_over_R or u_t_m_s");
+    }
+  }
+  (void)cs;
+  return s;
+}
 
 std::string utc_now() {
   const std::time_t t = std::time(nullptr);
@@ -96,10 +137,10 @@ void run(const TargetsOptions& o) {
     write_vtu((fs::path(plots_dir) / ("occupancy_" + tag + ".vtu")).string(), s.mesh, ff, 0.0,
               {{"occupancy_s_per_m2", s.field.occupancy}});
     FlowPlotOptions po;
-    po.title = o.label + ", " + tag + ": solids fraction from occupancy (" +
+    po.title = o.label + "\\n" + tag + ": solids fraction from occupancy (" +
                std::to_string(s.files.size()) + " file(s), " + std::to_string(s.samples) + " samples)";
-    po.field_label = "alpha_s from occupancy";
-    po.colour_max = std::max(0.63, s.field.alpha.maxCoeff());
+    po.field_label = "alpha_s from occupancy (colours saturate at 1)";
+    po.colour_max = std::max(0.63, std::min(1.0, s.field.alpha.maxCoeff()));
     plot_flow_pattern(plots_dir, "occupancy_" + tag, s.mesh, s.field.alpha, s.field.ux, s.field.uy,
                       s.diag, po);
     ProfileSeries ps;
@@ -109,9 +150,11 @@ void run(const TargetsOptions& o) {
       ps.u_t.push_back(p.u_t);
       ps.sigma.push_back(p.sigma);
     }
+    std::vector<ProfileSeries> series{ps};
+    if (!o.reference_profile.empty()) series.push_back(read_reference_profile(o.reference_profile));
     std::ostringstream title;
-    title << o.label << ", " << tag << ": velocity profile on the 30-degree line";
-    plot_profiles(plots_dir, "profile_" + tag, {ps}, s.omega, s.mesh.radius(), title.str());
+    title << o.label << "\\n" << tag << ": velocity profile on the 30-degree line";
+    plot_profiles(plots_dir, "profile_" + tag, series, s.omega, s.mesh.radius(), title.str());
   }
 
   std::string doc;
@@ -180,6 +223,8 @@ void register_targets(CLI::App& app) {
                   "the surface iso-line is cut at r = R - margin [m] (default max(0.003, cell size))");
   cmd->add_option("--label", o->label, "what the data are (goes into provenance.label)");
   cmd->add_option("--plots", o->plots, "folder for PNG/VTU pictures (default: <out stem>_plots)");
+  cmd->add_option("--reference-profile", o->reference_profile,
+                  "CSV (r_over_R,u_t_m_s) drawn on the profile picture for comparison");
   cmd->add_flag("--no-plots", o->no_plots, "skip pictures");
   cmd->add_flag("--append", o->append, "add/replace this speed in an existing --out (via its .json)");
   cmd->callback([o] { run(*o); });
