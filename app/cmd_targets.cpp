@@ -174,7 +174,7 @@ void run(const TargetsOptions& o) {
       << s.mesh.num_cells() << " cells, " << wall << " s\n";
   if (s.diag.surface.ok)
     msg << "  angle of repose " << s.diag.surface.angle_deg << " +- " << s.angle_sigma_deg
-        << " deg (bootstrap sd, " << s.n_boot_angle_ok << "/" << s.n_boot << " replicates ok)\n";
+        << " deg (bootstrap sigma, " << s.n_boot_angle_ok << "/" << s.n_boot << " replicates ok)\n";
   if (s.diag.active_layer.ok)
     msg << "  active layer " << s.diag.active_layer.thickness_m * 1e3 << " +- " << s.layer_sigma_m * 1e3
         << " mm (" << s.n_boot_layer_ok << "/" << s.n_boot << ")\n";

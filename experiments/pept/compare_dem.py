@@ -45,3 +45,41 @@ for s in ["noisy", "exact", "40"]:
             print("| %s | %d %% | %d | %s | %.2f | %s | %s | %.1f | %.4f | %.4f | %d |" % (
                 name, int(float(frac) * 100), rpm, astr, float(d["angle_of_repose_deg"]), diff, lstr,
                 1e3 * float(d["active_layer_m"]), rms, med, len(res)))
+
+# How the bootstrap interval shrinks with recording length.
+print()
+print("| data | rpm | angle sigma 25 % | 50 % | 100 % | ratio 25/100 (sqrt(4) = 2) | layer sigma (mm) 25 % | 50 % | 100 % |")
+print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+for s in ["noisy", "40"]:
+    docs = {}
+    for frac in ["0.25", "0.5", "1"]:
+        path = os.path.join(out, "targets_%s_f%s.json" % (s, frac))
+        if os.path.exists(path):
+            docs[frac] = {int(round(sp["rpm"])): sp for sp in json.load(open(path))["speeds"]}
+    if len(docs) < 3:
+        continue
+    for rpm in sorted(summary):
+        a = [docs[f][rpm]["angle_sigma_deg"] for f in ["0.25", "0.5", "1"]]
+        l = [1e3 * docs[f][rpm]["active_layer_sigma_m"] for f in ["0.25", "0.5", "1"]]
+        name = {"noisy": "3 tracers, noisy", "40": "40 tracers"}[s]
+        print("| %s | %d | %.2f | %.2f | %.2f | %.1f | %.2f | %.2f | %.2f |" % (
+            name, rpm, a[0], a[1], a[2], a[0] / a[2] if a[2] > 0 else float("nan"), l[0], l[1], l[2]))
+
+# Profile point by point at full length.
+for s in ["noisy", "40"]:
+    path = os.path.join(out, "targets_%s_f1.json" % s)
+    if not os.path.exists(path):
+        continue
+    for sp in json.load(open(path))["speeds"]:
+        rpm = int(round(sp["rpm"]))
+        print()
+        print("%s, %d rpm, 100 %%: r/R, u_t +- sigma (m/s), DEM u_t (interpolated), (u_t - DEM)/sigma" % (
+            {"noisy": "3 tracers, noisy", "40": "40 tracers"}[s], rpm))
+        print()
+        print("| r/R | u_t | sigma | DEM | z |")
+        print("| --- | --- | --- | --- | --- |")
+        for p in sp["profile"]:
+            u = interp(profiles[rpm], p["r_over_R"])
+            z = "" if u is None or p["sigma"] <= 0 else "%+.1f" % ((p["u_t"] - u) / p["sigma"])
+            print("| %.2f | %+.4f | %.4f | %s | %s |" % (p["r_over_R"], p["u_t"], p["sigma"],
+                  "" if u is None else "%+.4f" % u, z))
