@@ -81,6 +81,7 @@ double theta_algebraic(double alpha, double rho, double d, double e, double g0, 
   const double A = std::max(0.0, alpha * (mu1 * (2.0 * D_ddot_D - (2.0 / 3.0) * trace_D * trace_D) +
                                           l1 * trace_D * trace_D));
   const double B = (P1 - G2) * trace_D + 3.0 * K_sg;
+  if (A <= 0.0) return 0.0;  // no production: the non-negative root is s = 0
   if (G <= 0.0) {  // elastic particles (e = 1): no dissipation, balance is linear in s
     if (B <= 0.0) return 0.0;
     const double s = A / B;

@@ -1,0 +1,50 @@
+#pragma once
+/// \file simulation.hpp
+/// Transient runs of the two-fluid model: time loop with step control, time averaging over the
+/// last N revolutions, per-revolution angle of repose, divergence detection, and the measured
+/// outputs (diagnostics/bed_diagnostics.hpp) on the time-averaged field.
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/flow_field.hpp"
+#include "core/two_fluid_solver.hpp"
+#include "diagnostics/bed_diagnostics.hpp"
+#include "scene/scene.hpp"
+
+namespace drumcal {
+
+struct RunResult {
+  bool ok = false;
+  std::string reason;             ///< why it failed (time, cell, quantity) or why outputs are missing
+  std::string mode = "transient";
+  BedDiagnostics diagnostics;     ///< on the time-averaged field
+  FlowField last;                 ///< field at the end
+  FlowField average;              ///< time average over the averaging window
+  std::vector<double> angle_history_deg;  ///< angle of repose of each revolution's average
+  double mass_error_rel = 0.0;    ///< (V_s(end) - V_s(0)) / V_s(0)
+  double wall_time_s = 0.0;
+  int cells = 0;
+  long steps = 0;                 ///< accepted time steps
+  long rejected_steps = 0;        ///< steps retried with a smaller dt
+  long picard_iterations = 0;
+  double simulated_time_s = 0.0;
+  double averaged_time_s = 0.0;
+  double alpha_min = 0.0, alpha_max = 0.0, speed_max = 0.0;
+  PhaseTimes phase_times;
+};
+
+struct RunOptions {
+  bool progress = false;                   ///< print a progress line on stderr
+  const FlowField* initial = nullptr;      ///< warm start (same mesh), else a flat bed at rest
+};
+
+/// End time of a scene's run [s]: numerics.end_time_s, or revolutions * 60/|rpm|
+/// (1 s per "revolution" for a drum at rest).
+double scene_end_time(const Scene& s);
+double scene_period(const Scene& s);
+
+RunResult run_transient(const Scene& scene, const RunOptions& options = {});
+
+}  // namespace drumcal

@@ -1,0 +1,79 @@
+#include "forward/drum_model.hpp"
+
+#include <chrono>
+#include <stdexcept>
+
+#include "core/simulation.hpp"
+#include "scene/scene_io.hpp"
+#include "scene/schema.hpp"
+
+namespace drumcal {
+
+/// What a drum evaluation hands back for warm starts: the final field on its grid.
+struct SolverState {
+  double cell_size_m = 0;
+  double radius_m = 0;
+  FlowField field;
+};
+
+namespace {
+
+class DrumModel final : public ForwardModel {
+ public:
+  explicit DrumModel(Scene base) : base_(std::move(base)) {}
+
+  CaseResult evaluate_case(const Case& c, const Fidelity& f) const override {
+    const auto t0 = std::chrono::steady_clock::now();
+    CaseResult out;
+    out.rpm = c.rpm;
+    Scene s = base_;
+    for (const auto& [k, v] : f.overrides) apply_override(s, k, v, "fidelity '" + f.name + "'");
+    apply_parameter(s, "operation.rpm", c.rpm, "case");
+    for (const auto& [k, v] : c.parameters) apply_parameter(s, k, v, "parameter point");
+    validate_scene(s, "forward model");
+    RunOptions ro;
+    if (c.warm_start && c.warm_start->cell_size_m == s.numerics.cell_size_m &&
+        c.warm_start->radius_m == s.drum.radius())
+      ro.initial = &c.warm_start->field;
+    const RunResult r = run_transient(s, ro);
+    out.ok = r.ok && r.diagnostics.surface.ok;
+    out.mode = r.mode;
+    out.reason = !r.ok ? r.reason : (r.diagnostics.surface.ok ? "" : r.diagnostics.reason);
+    out.steps = r.steps;
+    if (out.ok) {
+      out.angle_of_repose_deg = r.diagnostics.surface.angle_deg;
+      out.active_layer_thickness_m = r.diagnostics.active_layer.ok ? r.diagnostics.active_layer.thickness_m : 0.0;
+      for (const auto& p : r.diagnostics.profile)
+        if (p.valid) out.profile.push_back({p.r_over_R, p.u_t});
+      out.extra["mass_error_rel"] = r.mass_error_rel;
+      auto st = std::make_shared<SolverState>();
+      st->cell_size_m = s.numerics.cell_size_m;
+      st->radius_m = s.drum.radius();
+      st->field = r.last;
+      out.state = st;
+    }
+    out.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return out;
+  }
+
+  std::vector<std::string> parameter_keys() const override {
+    std::vector<std::string> keys;
+    for (const auto& k : scene_keys()) keys.push_back(k.path);
+    return keys;
+  }
+  std::string name() const override { return "drum"; }
+
+ private:
+  Scene base_;
+};
+
+}  // namespace
+
+std::unique_ptr<ForwardModel> make_drum_model(
+    const std::string& scene_file, const std::vector<std::pair<std::string, std::string>>& overrides) {
+  std::vector<std::string> sets;
+  for (const auto& [k, v] : overrides) sets.push_back(k + "=" + v);
+  return std::make_unique<DrumModel>(load_scene(scene_file, sets));
+}
+
+}  // namespace drumcal
