@@ -17,4 +17,5 @@ void register_keys(CLI::App& app);
 void register_ensemble(CLI::App& app);
 void register_fit(CLI::App& app);
 void register_targets(CLI::App& app);
+void register_run(CLI::App& app);
 }  // namespace drumcal::app

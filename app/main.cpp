@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   drumcal::app::register_ensemble(app);
   drumcal::app::register_fit(app);
   drumcal::app::register_targets(app);
+  drumcal::app::register_run(app);
 
   try {
     app.parse(argc, argv);
