@@ -11,7 +11,7 @@
 #include <string>
 
 #include "diagnostics/bed_diagnostics.hpp"
-#include "inverse/targets.hpp"
+#include "targets.hpp"
 #include "pept/lagrangian_eulerian.hpp"
 #include "pept/pept_targets.hpp"
 #include "pept/sha256.hpp"
@@ -144,10 +144,8 @@ std::vector<TrackSegment> synthetic_path(const PathSpec& p, double* u_layer = nu
       // Down-slope pass at depth z: along the chord x . n = -(h0 + z), from the rising side.
       const double z = p.h0 + p.layer * uni(rng);
       const double half = std::sqrt(p.r_max * p.r_max - z * z);
-      const Eigen::Vector2d c = -z * n, tan_up(s * std::cos(a), s * 0 + std::sin(a));
-      // tan_up: unit vector along the surface toward the rising wall.
-      const Eigen::Vector2d along = Eigen::Vector2d(s * std::cos(a), std::sin(a));
-      (void)tan_up;
+      // along: unit vector along the surface toward the rising wall; the pass runs down it.
+      const Eigen::Vector2d c = -z * n, along(s * std::cos(a), std::sin(a));
       TrackSegment pass;
       for (double q = half; q >= -half; q -= u * dt) {
         const Eigen::Vector2d x = c + q * along;
@@ -274,8 +272,9 @@ TEST(PeptTargets, CsvHeaderBootstrapAndTargetsFileRoundTrip) {
   EXPECT_GE(t.speeds[0].profile.size(), 8u);
   ASSERT_EQ(t.provenance.files.size(), 1u);
   EXPECT_EQ(t.provenance.files[0].sha256, s.sha256[0]);
-  for (const auto& pt : t.speeds[0].profile)
+  for (const auto& pt : t.speeds[0].profile) {
     if (pt.r_over_R > 0.5 && pt.r_over_R < 0.85) EXPECT_NEAR(pt.u_t, p.omega * pt.r_over_R * kR, 0.006);
+  }
   // Appending a second speed keeps both, sorted.
   SpeedTargets s2 = s;
   s2.header.rpm = 10.0;
