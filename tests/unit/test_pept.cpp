@@ -273,7 +273,9 @@ TEST(PeptTargets, CsvHeaderBootstrapAndTargetsFileRoundTrip) {
   ASSERT_EQ(t.provenance.files.size(), 1u);
   EXPECT_EQ(t.provenance.files[0].sha256, s.sha256[0]);
   for (const auto& pt : t.speeds[0].profile) {
-    if (pt.r_over_R > 0.5 && pt.r_over_R < 0.85) EXPECT_NEAR(pt.u_t, p.omega * pt.r_over_R * kR, 0.006);
+    if (pt.r_over_R > 0.5 && pt.r_over_R < 0.85) {
+      EXPECT_NEAR(pt.u_t, p.omega * pt.r_over_R * kR, 0.006);
+    }
   }
   // Appending a second speed keeps both, sorted.
   SpeedTargets s2 = s;
