@@ -26,6 +26,14 @@ const std::string kMpirun =
     "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_rmaps_base_oversubscribe=1 "
     "mpirun --oversubscribe --allow-run-as-root -np ";
 
+// The scratch folder of this test process, removed when it exits.
+struct ScratchCleanup {
+  ~ScratchCleanup() {
+    std::error_code ec;
+    fs::remove_all(fs::temp_directory_path() / ("drumcal_mpi_" + std::to_string(::getpid())), ec);
+  }
+} scratch_cleanup;
+
 fs::path scratch(const std::string& name) {
   const fs::path p = fs::temp_directory_path() / ("drumcal_mpi_" + std::to_string(::getpid())) / name;
   fs::remove_all(p);
@@ -76,15 +84,15 @@ fs::path write_study(const fs::path& dir, double cost_ms = 0) {
   return p;
 }
 
-struct Run {
+struct RunResult {
   int status = -1;
   std::string err;
 };
 
-Run run(const std::string& cmd, const fs::path& dir) {
+RunResult run(const std::string& cmd, const fs::path& dir) {
   const std::string errf = (dir / "stderr.txt").string();
   const int rc = std::system((cmd + " >" + (dir / "stdout.txt").string() + " 2>" + errf).c_str());
-  Run r;
+  RunResult r;
   r.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
   std::ifstream e(errf);
   std::stringstream ss;
@@ -118,9 +126,9 @@ std::string analysis_of(const json& j) {
 TEST(MpiEnsemble, OneAndTwoRanksGiveIdenticalResults) {
   const fs::path dir = scratch("ranks");
   const fs::path study = write_study(dir);
-  const Run one = run(kBinary + " ensemble " + study.string() + " --out " + (dir / "one").string(), dir);
+  const RunResult one = run(kBinary + " ensemble " + study.string() + " --out " + (dir / "one").string(), dir);
   ASSERT_EQ(one.status, 0) << one.err;
-  const Run two = run(kMpirun + "2 " + kBinary + " ensemble " + study.string() + " --out " + (dir / "two").string(), dir);
+  const RunResult two = run(kMpirun + "2 " + kBinary + " ensemble " + study.string() + " --out " + (dir / "two").string(), dir);
   ASSERT_EQ(two.status, 0) << two.err;
   const json a = read_json(dir / "one" / "study.json"), b = read_json(dir / "two" / "study.json");
   EXPECT_EQ(a["run"]["ranks"].get<int>(), 1);
@@ -155,11 +163,11 @@ TEST(MpiEnsemble, StoppedMidwayAndRestartedGivesTheSameResults) {
   const fs::path study = write_study(dir);
   const std::string out = (dir / "out").string();
   const std::string cmd = kMpirun + "2 " + kBinary + " ensemble " + study.string() + " --out " + out;
-  const Run first = run("DRUMCAL_ENSEMBLE_STOP_AFTER=300 " + cmd, dir);
+  const RunResult first = run("DRUMCAL_ENSEMBLE_STOP_AFTER=300 " + cmd, dir);
   EXPECT_NE(first.status, 0);
   EXPECT_FALSE(fs::exists(dir / "out" / "study.json"));
   EXPECT_EQ(journal_indices(dir / "out" / "journal.jsonl").size(), 300u);
-  const Run second = run(cmd, dir);
+  const RunResult second = run(cmd, dir);
   ASSERT_EQ(second.status, 0) << second.err;
   const auto idx = journal_indices(dir / "out" / "journal.jsonl");
   EXPECT_EQ(idx.size(), 1000u);
@@ -167,21 +175,21 @@ TEST(MpiEnsemble, StoppedMidwayAndRestartedGivesTheSameResults) {
   const json j = read_json(dir / "out" / "study.json");
   EXPECT_EQ(j["members"]["resumed_from_journal"].get<long>(), 300);
 
-  const Run clean = run(kBinary + " ensemble " + study.string() + " --quiet --out " + (dir / "clean").string(), dir);
+  const RunResult clean = run(kBinary + " ensemble " + study.string() + " --quiet --out " + (dir / "clean").string(), dir);
   ASSERT_EQ(clean.status, 0) << clean.err;
   const json c = read_json(dir / "clean" / "study.json");
   EXPECT_EQ(j["indices"].dump(), c["indices"].dump());
   EXPECT_EQ(analysis_of(j), analysis_of(c));
 
   // A finished run restarted computes nothing and rewrites the same results.
-  const Run again = run(cmd, dir);
+  const RunResult again = run(cmd, dir);
   ASSERT_EQ(again.status, 0) << again.err;
   EXPECT_EQ(journal_indices(dir / "out" / "journal.jsonl").size(), 1000u);
   EXPECT_EQ(read_json(dir / "out" / "study.json")["members"]["resumed_from_journal"].get<long>(), 1000);
   EXPECT_EQ(read_json(dir / "out" / "study.json")["indices"].dump(), c["indices"].dump());
 
   // The journal of this study is refused for another seed, with a clear message.
-  const Run other = run(kBinary + " ensemble " + study.string() + " --seed 5 --out " + out, dir);
+  const RunResult other = run(kBinary + " ensemble " + study.string() + " --seed 5 --out " + out, dir);
   EXPECT_EQ(other.status, 2);
   EXPECT_NE(other.err.find("belongs to a different study, sample size or seed"), std::string::npos) << other.err;
   EXPECT_NE(other.err.find("drumcal: error:"), std::string::npos) << other.err;
@@ -217,7 +225,7 @@ TEST(MpiEnsemble, KilledWithSigkillAndRestarted) {
   EXPECT_GE(before, 150u);
   EXPECT_LT(before, 1000u);
   std::ofstream(journal, std::ios::app) << R"({"index":999,"inputs":{"x1":0.1)";  // torn record
-  const Run rest = run(kBinary + " ensemble " + study.string() + " --quiet --out " + out, dir);
+  const RunResult rest = run(kBinary + " ensemble " + study.string() + " --quiet --out " + out, dir);
   ASSERT_EQ(rest.status, 0) << rest.err;
   EXPECT_NE(rest.err.find("torn"), std::string::npos) << rest.err;
   const auto idx = journal_indices(journal);
@@ -228,7 +236,7 @@ TEST(MpiEnsemble, KilledWithSigkillAndRestarted) {
 
   // Same values as a cost-free run of the same design (the cost changes only the time).
   const fs::path d2 = scratch("kill_ref");
-  const Run ref = run(kBinary + " ensemble " + write_study(d2).string() + " --quiet --out " + (d2 / "out").string(), d2);
+  const RunResult ref = run(kBinary + " ensemble " + write_study(d2).string() + " --quiet --out " + (d2 / "out").string(), d2);
   ASSERT_EQ(ref.status, 0) << ref.err;
   EXPECT_EQ(j["indices"].dump(), read_json(d2 / "out" / "study.json")["indices"].dump());
 }
@@ -239,10 +247,10 @@ TEST(MpiEnsemble, BadStudyIsAnInputErrorOnEveryRankCount) {
   std::string text = study_text(0);
   text.replace(text.find("samples = 200"), 13, "samples = 0");
   std::ofstream(p) << text;
-  const Run one = run(kBinary + " ensemble " + p.string(), dir);
+  const RunResult one = run(kBinary + " ensemble " + p.string(), dir);
   EXPECT_EQ(one.status, 2);
   EXPECT_NE(one.err.find("method.samples"), std::string::npos) << one.err;
-  const Run two = run(kMpirun + "2 " + kBinary + " ensemble " + p.string(), dir);
+  const RunResult two = run(kMpirun + "2 " + kBinary + " ensemble " + p.string(), dir);
   EXPECT_NE(two.status, 0);
   EXPECT_NE(two.err.find("method.samples"), std::string::npos) << two.err;
 }
