@@ -69,7 +69,9 @@ SpeedTargets build_speed_targets(const std::vector<std::string>& files, const Dr
   if (!(st.use_fraction > 0 && st.use_fraction <= 1))
     throw InputError("--use-fraction: must be in (0, 1], got " + num(st.use_fraction));
   if (!(st.cell_size_m > 0 && st.cell_size_m < header.radius_m()))
-    throw InputError("--cell-size: must be in (0, R), got " + num(st.cell_size_m));
+    throw InputError("--cell-size: " + num(st.cell_size_m) + " m must be in (0, R) with the drum radius R = " +
+                     num(header.radius_m()) + " m (drum.radius = " + num(header.radius) + " " +
+                     header.units + ")");
   if (st.bootstrap < 0) throw InputError("--bootstrap: must be >= 0");
   TargetsSettings st_copy = st;
   if (!(st_copy.options.wall_margin_m > 0)) st_copy.options.wall_margin_m = std::max(3e-3, st.cell_size_m);
