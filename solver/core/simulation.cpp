@@ -103,7 +103,7 @@ RunResult run_transient(const Scene& scene, const RunOptions& options) {
       good_steps = 0;
     }
     const FlowField& f = solver.field();
-    tracker.add(f.alpha_s, solver.time(), h);
+    tracker.add(f.alpha_s, solver.time() - h, h);  // add() takes the start of the step
     if (solver.time() > t_avg0 + 1e-12) {
       accumulate(sum, f, h);
       sum_w += h;
