@@ -271,6 +271,10 @@ void run_ensemble(const std::string& study_file, const EnsembleOptions& opt, con
   }
 
   const long total = study->members();
+  if (rank == 0 && study->spec().sequence == Sequence::kSobol && study->spec().method != Method::kMorris &&
+      (study->spec().samples & (study->spec().samples - 1)) != 0 && !opt.quiet)
+    std::cerr << "drumcal: ensemble: note: samples = " << study->spec().samples
+              << " is not a power of 2; Sobol designs are best balanced at powers of 2\n";
   const int k = study->k();
 
   // 3a. Workers: evaluate what rank 0 sends until told to stop.
@@ -347,6 +351,12 @@ void run_ensemble(const std::string& study_file, const EnsembleOptions& opt, con
     std::vector<int> outstanding(size, 0);
     std::vector<bool> stopped(size, false);
     auto assign = [&](int w) {
+      // Near the end, hand a second member only to idle workers, so that no worker sits on a
+      // queued member while another is idle (the tail would cost up to a member's time).
+      if (outstanding[w] >= 1) {
+        std::lock_guard<std::mutex> lock(mu);
+        if (static_cast<long>(pending.size()) < 2L * size) return;
+      }
       const long i = take();
       if (i < 0) {
         if (outstanding[w] == 0 && !stopped[w]) {
