@@ -20,12 +20,24 @@ std::string fmt(double v, int prec = 6) {
   return os.str();
 }
 
-/// Linear interpolation of the simulated profile at r (profile sorted by r_over_R). Returns NaN
-/// outside its range (with a 1e-9 tolerance).
-double interpolate(const std::vector<ProfileSample>& p, double r) {
+/// Linear interpolation of the simulated profile at r (profile sorted by r_over_R). Within
+/// kProfileExtrapolation (in r/R) outside the simulated range the nearest end value is used
+/// (*extrapolated set): a simulated bed surface slightly below the first target point then costs
+/// a finite, continuous misfit instead of a failed evaluation. Further out: NaN.
+constexpr double kProfileExtrapolation = 0.1;
+double interpolate(const std::vector<ProfileSample>& p, double r, bool* extrapolated) {
+  *extrapolated = false;
   if (p.empty()) return std::numeric_limits<double>::quiet_NaN();
-  if (r < p.front().r_over_R - 1e-9 || r > p.back().r_over_R + 1e-9)
+  if (r < p.front().r_over_R - kProfileExtrapolation || r > p.back().r_over_R + kProfileExtrapolation)
     return std::numeric_limits<double>::quiet_NaN();
+  if (r < p.front().r_over_R - 1e-12) {
+    *extrapolated = true;
+    return p.front().u_t;
+  }
+  if (r > p.back().r_over_R + 1e-12) {
+    *extrapolated = true;
+    return p.back().u_t;
+  }
   if (p.size() == 1) return p.front().u_t;
   auto it = std::lower_bound(p.begin(), p.end(), r,
                              [](const ProfileSample& s, double v) { return s.r_over_R < v; });
@@ -151,13 +163,18 @@ void Engine::residuals_for(PointEvaluation& pe) const {
       double sim = 0;
       if (ri.kind == "angle") sim = c.angle_deg;
       else if (ri.kind == "active_layer") sim = c.active_layer_m;
-      else sim = interpolate(prof, ri.r_over_R);
+      else {
+        bool ex = false;
+        sim = interpolate(prof, ri.r_over_R, &ex);
+        if (ex) ++c.extrapolated_profile_points;
+      }
       if (!std::isfinite(sim)) {
         pe.ok = false;
         if (ri.kind == "profile" && !prof.empty())
           pe.reason = fmt(c.rpm) + " rpm: no simulated profile value at r/R = " +
                       fmt(ri.r_over_R, 4) + " (simulated profile covers [" +
-                      fmt(prof.front().r_over_R, 4) + ", " + fmt(prof.back().r_over_R, 4) + "])";
+                      fmt(prof.front().r_over_R, 4) + ", " + fmt(prof.back().r_over_R, 4) +
+                      "], extrapolated at most 0.1)";
         else
           pe.reason = fmt(c.rpm) + " rpm: simulated " + ri.kind + " is not finite";
         pe.residuals.clear();

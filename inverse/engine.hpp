@@ -5,7 +5,8 @@
 ///  - Residual: for each speed s and each term, r = w (sim - target) / sigma:
 ///      angle of repose                     "angle@<rpm>rpm"
 ///      each target profile point           "profile@<rpm>rpm[r/R=<r>]" (the simulated profile is
-///                                          linearly interpolated to the target r/R)
+///                                          linearly interpolated to the target r/R; up to 0.1
+///                                          beyond its ends the end value is used and counted)
 ///      active layer (if its weight > 0)    "active_layer@<rpm>rpm"
 ///    misfit = 0.5 * sum r^2 (the Ceres cost). Terms of weight 0 are left out.
 ///  - Concurrency: a batch of parameter points becomes one batch of Cases (points x speeds) for
@@ -48,6 +49,7 @@ struct CaseOutcome {
   double wall_time_s = 0;
   long steps = 0;
   bool warm_started = false;
+  int extrapolated_profile_points = 0;  ///< target points beyond the simulated profile's ends
 };
 
 struct PointEvaluation {

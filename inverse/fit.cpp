@@ -257,6 +257,7 @@ FitResult run_fit(const FitSpec& spec_in, const Targets& targets, const ForwardM
     res.u = starts.front();
     res.x = space.to_physical(res.u);
     res.misfit = std::numeric_limits<double>::infinity();
+    res.ident.message = "no successful evaluation, so no Jacobian at an optimum";
   } else {
     res.u = res.best->u;
     res.x = res.best->x;

@@ -275,7 +275,7 @@ std::string history_csv_text(const FitResult& r, const FitSpec& spec) {
   for (double rpm : spec.speeds) {
     const std::string t = rpm_tag(rpm);
     os << ",angle_deg@" << t << ",active_layer_m@" << t << ",ok@" << t << ",solve_wall_time_s@"
-       << t << ",warm_start@" << t;
+       << t << ",warm_start@" << t << ",extrapolated_profile_points@" << t;
   }
   os << ",reason\n";
   for (const auto& e : r.history) {
@@ -284,7 +284,8 @@ std::string history_csv_text(const FitResult& r, const FitSpec& spec) {
     for (double x : e->x) os << "," << g(x, 10);
     for (const auto& c : e->cases) {
       os << "," << (c.ok ? g(c.angle_deg, 8) : "") << "," << (c.ok ? g(c.active_layer_m, 8) : "")
-         << "," << (c.ok ? 1 : 0) << "," << g(c.wall_time_s, 4) << "," << (c.warm_started ? 1 : 0);
+         << "," << (c.ok ? 1 : 0) << "," << g(c.wall_time_s, 4) << "," << (c.warm_started ? 1 : 0)
+         << "," << c.extrapolated_profile_points;
     }
     os << "," << csv_quote(e->reason) << "\n";
   }
@@ -308,19 +309,23 @@ void write_fit_outputs(const std::string& dir, const FitResult& r, const FitSpec
     if (e->ok && e->misfit > 0) all << e->index << " " << g(e->time_s, 8) << " " << g(e->misfit, 10) << "\n";
   for (const auto& c : best_curve(r))
     if (c.best > 0) best << c.index << " " << g(c.time_s, 8) << " " << g(c.best, 10) << "\n";
-  const std::string data = "$all << EOD\n" + all.str() + "EOD\n$best << EOD\n" + best.str() + "EOD\n";
-  const std::string head = "set terminal @TERMINAL@\nset output @OUTPUT@\nset logscale y\nset grid\n"
-                           "set key top right\nset ylabel 'misfit = 0.5 sum r^2'\n";
-  plot("misfit_vs_evaluations.png",
-       data + head + "set title \"" + title + ": " + r.optimizer + "\" noenhanced font ',10'\n"
-       "set xlabel 'evaluation (parameter point)'\n"
-       "plot $all using 1:3 with points pt 7 ps 0.5 title 'evaluated', "
-       "$best using 1:3 with steps lw 2 title 'best so far'\n");
-  plot("misfit_vs_wall_time.png",
-       data + head + "set title \"" + title + ": " + r.optimizer + "\" noenhanced font ',10'\n"
-       "set xlabel 'wall time [s]'\n"
-       "plot $all using 2:3 with points pt 7 ps 0.5 title 'evaluated', "
-       "$best using 2:3 with steps lw 2 title 'best so far'\n");
+  if (!r.best) {
+    warnings->push_back("no successful evaluation: misfit pictures skipped (" + dir + ")");
+  } else {
+    const std::string data = "$all << EOD\n" + all.str() + "EOD\n$best << EOD\n" + best.str() + "EOD\n";
+    const std::string head = "set terminal @TERMINAL@\nset output @OUTPUT@\nset logscale y\nset grid\n"
+                             "set key top right\nset ylabel 'misfit = 0.5 sum r^2'\n";
+    plot("misfit_vs_evaluations.png",
+         data + head + "set title \"" + title + ": " + r.optimizer + "\" noenhanced font ',10'\n"
+         "set xlabel 'evaluation (parameter point)'\n"
+         "plot $all using 1:3 with points pt 7 ps 0.5 title 'evaluated', "
+         "$best using 1:3 with steps lw 2 title 'best so far'\n");
+    plot("misfit_vs_wall_time.png",
+         data + head + "set title \"" + title + ": " + r.optimizer + "\" noenhanced font ',10'\n"
+         "set xlabel 'wall time [s]'\n"
+         "plot $all using 2:3 with points pt 7 ps 0.5 title 'evaluated', "
+         "$best using 2:3 with steps lw 2 title 'best so far'\n");
+  }
 
   // Angle of repose per speed: target +- sigma, fitted, start.
   std::ostringstream ang;

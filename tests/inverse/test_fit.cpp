@@ -498,3 +498,25 @@ TEST(InverseFit, EveryOptimizerRunsOnTheSurrogate) {
                 r.misfit);
   }
 }
+
+TEST(InverseFit, ProfileTargetsJustOutsideTheSimulatedProfileUseItsEndValue) {
+  LinearModel model;  // simulated profile at r/R = 0.25 ... 1
+  FitSpec spec = linear_spec();
+  spec.speeds = {20};
+  Targets t = linear_targets({20});
+  t.speeds[0].profile = {{0.2, 0.0, 0.1}, {0.5, 0.0, 0.1}};
+  ParameterSpace space(spec);
+  Engine engine(model, spec.fidelity, t, spec, space, 1);
+  const auto u = space.start_scaled();  // a = 1, b = -1, c = 0.5
+  const auto ev = engine.evaluate(u, "x");
+  ASSERT_TRUE(ev->ok) << ev->reason;
+  EXPECT_EQ(ev->cases[0].extrapolated_profile_points, 1);
+  // u(0.25) = 0.25 - 0.0625 + 0.375 = 0.5625 is used at r/R = 0.2; u(0.5) = 0.5 - 0.25 + 0.25.
+  EXPECT_NEAR(ev->residuals[1], 0.5625 / 0.1, 1e-12);
+  EXPECT_NEAR(ev->residuals[2], 0.5 / 0.1, 1e-12);
+  t.speeds[0].profile = {{0.1, 0.0, 0.1}, {0.5, 0.0, 0.1}};  // 0.15 beyond: no value
+  Engine engine2(model, spec.fidelity, t, spec, space, 1);
+  const auto ev2 = engine2.evaluate(u, "x");
+  EXPECT_FALSE(ev2->ok);
+  EXPECT_NE(ev2->reason.find("no simulated profile value at r/R = 0.1"), std::string::npos) << ev2->reason;
+}
