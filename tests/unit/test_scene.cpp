@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <ostream>
 #include <set>
 #include <string>
 #include <thread>
@@ -353,6 +354,9 @@ struct Malformed {
   std::string file;
   std::vector<std::string> expect;  // substrings of the message
 };
+
+// Names the case in test listings instead of gtest's byte dump.
+void PrintTo(const Malformed& m, std::ostream* os) { *os << m.file; }
 
 class MalformedScene : public ::testing::TestWithParam<Malformed> {};
 
