@@ -56,7 +56,8 @@ struct ParameterSpec {
 /// forward model evaluated in the scaled space [0,1]^n.
 struct OptimizerOptions {
   std::string name = "ceres_lm";   ///< canonical name (canonical_optimizer_name)
-  int max_evaluations = 300;       ///< parameter points (not forward solves), over all starts
+  int max_evaluations = 300;       ///< parameter points requested by the optimiser (cache hits
+                                   ///< included; not forward solves), shared by all starts
   int max_iterations = 100;        ///< Ceres iterations per start
   double function_tolerance = 1e-8;  ///< Ceres function_tolerance; NLopt ftol_rel
   double parameter_tolerance = 1e-6; ///< Ceres parameter_tolerance; NLopt xtol_rel (scaled space)
