@@ -489,6 +489,7 @@ void write_plots(const std::string& dir, const ojson& j) {
           << " " << e["q50"].get<double>() << " " << e["q95"].get<double>() << "\n";
     for (const auto& e : j["targets"]) t << e["rpm"].get<double>() << " " << e["angle_deg"].get<double>() << " " << e["sigma_deg"].get<double>() << "\n";
     const std::string fd = dat("angle.dat", d.str()), ft = dat("targets.dat", t.str());
+    if (d.str().empty()) goto profile;  // every member failed: nothing to draw
     out("angle_of_repose.png");
     gp << "set xlabel 'drum speed [rpm]'\nset ylabel 'dynamic angle of repose [deg]'\nset key top left\n"
        << "set title 'Angle of repose: mean, median and 5-95 % band'\nset offsets graph 0.05, graph 0.05, graph 0.1, graph 0.1\n"
@@ -496,6 +497,7 @@ void write_plots(const std::string& dir, const ojson& j) {
     if (!t.str().empty()) gp << ", '" << ft << "' u 1:2:3 w yerrorbars lc rgb '#c03020' pt 9 ps 1.5 title 'targets'";
     gp << "\n";
   }
+profile:
   // Profile bands.
   if (j.contains("profile_bands") && !j["profile_bands"].empty()) {
     std::string plot;
@@ -506,6 +508,7 @@ void write_plots(const std::string& dir, const ojson& j) {
         if (e["mean"][i].is_number())
           d << e["r_over_R"][i].get<double>() << " " << e["mean"][i].get<double>() << " " << e["q05"][i].get<double>()
             << " " << e["q50"][i].get<double>() << " " << e["q95"][i].get<double>() << "\n";
+      if (d.str().empty()) continue;
       const std::string f = dat("profile" + std::to_string(n) + ".dat", d.str());
       const std::string rpm = fmt_g(e["rpm"].get<double>());
       plot += std::string(plot.empty() ? "plot " : ", ") + "'" + f + "' u 1:3:5 w filledcurves lc " + std::to_string(n + 1) +
@@ -513,10 +516,12 @@ void write_plots(const std::string& dir, const ojson& j) {
               " title '" + rpm + " rpm median'";
       ++n;
     }
+    if (plot.empty()) goto indices;
     out("profile_bands.png");
     gp << "set xlabel 'r / R along the 30-degree line'\nset ylabel 'u_t [m/s]'\nset key bottom right\n"
        << "set title 'Tangential velocity profile bands'\nset style fill transparent solid 0.25\n" << plot << "\n";
   }
+indices:
   // Index bar charts.
   if (j.contains("indices")) {
     for (auto it = j["indices"].begin(); it != j["indices"].end(); ++it) {
