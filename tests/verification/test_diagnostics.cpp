@@ -319,7 +319,7 @@ TEST(Diagnostics, ReproducesDemTargetsFromDemField) {
   DiagnosticsSpec spec;
   const DrumMesh m = DrumMesh::build(kR, 1.25e-3);
   for (const auto& t : dem) {
-    const std::string path = std::string(DRUMCAL_SHARED_ROOT) + "/targets/dem-drum/field_" +
+    const std::string path = std::string(DRUMCAL_SOURCE_ROOT) + "/experiments/targets/dem-drum/field_" +
                              std::to_string(static_cast<int>(t.rpm)) + "rpm.csv";
     const DemField f = read_dem_field(path);
     Eigen::VectorXd a(m.num_cells()), ux(m.num_cells()), uy(m.num_cells());
@@ -346,7 +346,7 @@ TEST(Diagnostics, ReproducesDemTargetsFromDemField) {
     DiagnosticsSpec spec20 = spec;
     spec20.profile_points = 20;
     const auto prof = velocity_profile(m, a, ux, uy, omega, spec20);
-    std::ifstream pin(std::string(DRUMCAL_SHARED_ROOT) + "/targets/dem-drum/profile_" +
+    std::ifstream pin(std::string(DRUMCAL_SOURCE_ROOT) + "/experiments/targets/dem-drum/profile_" +
                       std::to_string(static_cast<int>(t.rpm)) + "rpm.csv");
     std::string line;
     std::getline(pin, line);
