@@ -44,6 +44,8 @@ RunResult run_transient(const Scene& scene, const RunOptions& options) {
   if (options.initial && options.initial->size() == mesh.num_cells()) {
     solver.field() = *options.initial;
     solver.refresh_closures();
+  } else if (scene.numerics.initial_bed == "lithostatic") {
+    solver.initialise_lithostatic_bed();
   } else {
     solver.initialise_flat_bed();
   }

@@ -141,6 +141,64 @@ void TwoFluidSolver::initialise_flat_bed() {
   refresh_closures();
 }
 
+void TwoFluidSolver::initialise_lithostatic_bed() {
+  // A flat bed at rest in equilibrium with its own weight: below the bed level h each cell's
+  // alpha_s solves p_s(alpha_s, Theta_min) = rho_s alpha_s g (h - y), the lithostatic load of a
+  // column (the same granular pressure, Eq. 17, and regularised g0 the solver uses), so the bed
+  // does not collapse at t = 0. h is chosen so that the solids volume equals that of the flat bed
+  // at alpha_init filling drum.fill_fraction (same mass as initialise_flat_bed).
+  const auto& P = scene_.particles;
+  const auto& reg = scene_.numerics.regularisation;
+  const double th = reg.theta_min_m2s2, rho = P.density_kgm3;
+  const int n = mesh_.num_cells();
+  auto alpha_at_load = [&](double load) {
+    double lo = 0.0, hi = P.alpha_max * (1.0 - 1e-9);
+    for (int it = 0; it < 80; ++it) {
+      const double a = 0.5 * (lo + hi);
+      const auto g0 = ktgf::g0_ogawa_regularised(a, P.alpha_max, reg.g0_alpha_ratio);
+      (ktgf::solids_pressure(a, rho, P.restitution, g0.value, th) < load ? lo : hi) = a;
+    }
+    return 0.5 * (lo + hi);
+  };
+  auto fill = [&](double h) {
+    // column load with the local alpha (integrated down from the surface on a fine 1-D grid)
+    const int m = 400;
+    const double y0 = -mesh_.radius();
+    std::vector<double> ya(m + 1), aa(m + 1);
+    double load = 0.0;
+    for (int k = 0; k <= m; ++k) {
+      const double y = h - (h - y0) * k / m;
+      const double a = alpha_at_load(load);
+      ya[k] = y;
+      aa[k] = a;
+      load += rho * a * kGravity * (h - y0) / m;
+    }
+    for (int c = 0; c < n; ++c) {
+      const double y = mesh_.centroid(c).y();
+      if (y >= h) {
+        f_.alpha_s[c] = 0.0;
+        continue;
+      }
+      const double s = (h - y) / (h - y0) * m;
+      const int k = std::min(m - 1, static_cast<int>(s));
+      const double w = s - k;
+      f_.alpha_s[c] = (1 - w) * aa[k] + w * aa[k + 1];
+    }
+    return solids_volume();
+  };
+  initialise_flat_bed();  // velocities, pressure, theta; and the target solids volume
+  const double target = solids_volume();
+  double lo = -mesh_.radius(), hi = mesh_.radius();
+  for (int it = 0; it < 60; ++it) {
+    const double h = 0.5 * (lo + hi);
+    (fill(h) < target ? lo : hi) = h;
+  }
+  fill(0.5 * (lo + hi));
+  // exact mass match (the level bisection leaves a tiny residual)
+  f_.alpha_s *= target / solids_volume();
+  refresh_closures();
+}
+
 void TwoFluidSolver::set_rigid_rotation() {
   for (int c = 0; c < mesh_.num_cells(); ++c) {
     const Eigen::Vector2d u = wall_velocity(mesh_.centroid(c));
@@ -210,7 +268,7 @@ void TwoFluidSolver::refresh_closures() {
   solids_pressure_gradient();
 }
 
-void TwoFluidSolver::compute_closures(const FlowField& f, double dt) {
+void TwoFluidSolver::compute_closures(const FlowField& f, double dt, bool update_theta) {
   const auto& P = scene_.particles;
   const auto& reg = scene_.numerics.regularisation;
   const double rho = P.density_kgm3, d = P.diameter_m, e = P.restitution, amax = P.alpha_max;
@@ -230,7 +288,7 @@ void TwoFluidSolver::compute_closures(const FlowField& f, double dt) {
     const double slip = std::hypot(f.us_x[c] - f.ug_x[c], f.us_y[c] - f.ug_y[c]);
     k.K = a > 0 ? drag_->K(a, rho_g, mu_g, d, slip) : 0.0;
     double theta = ktgf::theta_floored(f.theta[c], reg.theta_min_m2s2);
-    if (algebraic) {
+    if (algebraic && update_theta) {
       // Dilute cells (alpha_s below numerics.regularisation.alpha_momentum_floor) carry no
       // fluctuation energy: there the local balance degenerates (Theta ~ 1/alpha^2 under
       // compression), as MFiX also cuts it off below its dilute threshold.
@@ -331,18 +389,13 @@ void TwoFluidSolver::assemble(double dt, const FlowField& old, std::vector<Eigen
       add(rg, rg, KV);
       add(rg, rs, -KV);
     }
-    // Gravity alpha rho g (g = -g e_y), implicit in alpha.
-    add(rSy, rA, rho * kGravity * V);
-    add(rGy, rA, -rho_g * kGravity * V);
-    b[rGy] -= rho_g * kGravity * V;
-    // alpha grad p ~ alpha* grad p + (alpha - alpha*) grad p*  (the alpha* grad p part is in the
-    // face loop); gas: (1-alpha) grad p ~ (1-alpha*) grad p - (alpha - alpha*) grad p*.
-    for (int d = 0; d < 2; ++d) {
-      add(idx(c, kUsx + d), rA, V * grad_p_[c][d]);
-      b[idx(c, kUsx + d)] += a * V * grad_p_[c][d];
-      add(idx(c, kUgx + d), rA, -V * grad_p_[c][d]);
-      b[idx(c, kUgx + d)] -= a * V * grad_p_[c][d];
-    }
+    // Gravity alpha rho g (g = -g e_y) and the alpha grad p share the lagged alpha* of the
+    // inertia term: an alpha-implicit force next to an inertia floored at alpha_momentum_floor
+    // couples d(alpha) to d(u) with a gain g dt / alpha_floor in nearly empty surface cells,
+    // which made the Picard iterations run away there. (The alpha* grad p part is in the face
+    // loop; the bed's stiff response to compaction stays implicit through p_s(alpha).)
+    b[rSy] -= rho * kGravity * V * a;
+    b[rGy] -= rho_g * kGravity * V * (1.0 - a);
   }
 
   // Mixture continuity rows are skipped in the pinned cell 0 (see add_form_cont).
@@ -627,15 +680,29 @@ void TwoFluidSolver::resolve_alpha(double dt, const FlowField& old, const Eigen:
   for (int fi = 0; fi < mesh_.num_faces(); ++fi) {
     const Face& fc = mesh_.face(fi);
     if (fc.neighbour < 0) continue;
-    const double U = face_Us_[fi].eval(x);
+    // U = U_rest + U_ps(alpha): the solids-pressure part (entries 6 and 7 of the form, the
+    // compact p_s difference, linear in alpha_P and alpha_N) stays implicit in alpha, as in the
+    // coupled system; otherwise the re-solve would treat dp_s/dalpha explicitly and ping-pong.
+    const FaceFlux& L = face_Us_[fi];
     const int P = fc.owner, N = fc.neighbour;
-    if (U >= 0) {
-      T.emplace_back(P, P, U);
-      T.emplace_back(N, P, -U);
+    const double U = L.eval(x);
+    const double cP = L.coef[6], cN = L.coef[7];  // columns alpha_P, alpha_N
+    const double U_rest = U - cP * x[idx(P, kAlpha)] - cN * x[idx(N, kAlpha)];
+    const int up = U >= 0 ? P : N;
+    const double a_up = std::max(x[idx(up, kAlpha)], 0.0);
+    // advective part: implicit upwind alpha with the lagged U_rest
+    if (U_rest >= 0) {
+      T.emplace_back(P, P, U_rest);
+      T.emplace_back(N, P, -U_rest);
     } else {
-      T.emplace_back(N, N, -U);
-      T.emplace_back(P, N, U);
+      T.emplace_back(N, N, -U_rest);
+      T.emplace_back(P, N, U_rest);
     }
+    // solids-pressure part: a_up* (cP alpha_P + cN alpha_N), cP >= 0 >= cN (a diffusion of alpha)
+    T.emplace_back(P, P, a_up * cP);
+    T.emplace_back(P, N, a_up * cN);
+    T.emplace_back(N, P, -a_up * cP);
+    T.emplace_back(N, N, -a_up * cN);
   }
   Eigen::SparseMatrix<double> M(n, n);
   M.setFromTriplets(T.begin(), T.end());
@@ -682,7 +749,7 @@ StepReport TwoFluidSolver::advance(double dt) {
     gradients(f_.us_y, grad_usy_, 3);
     gradients(f_.ug_x, grad_ugx_, 4);
     gradients(f_.ug_y, grad_ugy_, 5);
-    compute_closures(f_, dt);
+    compute_closures(f_, dt, /*update_theta=*/it == 1);
     solids_pressure_gradient();
     double t1 = now_s();
     times_.closures += t1 - t0;

@@ -72,6 +72,8 @@ class TwoFluidSolver {
 
   /// Flat bed at particles.alpha_init filling drum.fill_fraction of the cross-section, at rest.
   void initialise_flat_bed();
+  /// Flat bed at rest in equilibrium with its weight (same solids mass as initialise_flat_bed).
+  void initialise_lithostatic_bed();
   /// Sets velocities to rigid rotation omega x r (both phases).
   void set_rigid_rotation();
 
@@ -90,7 +92,9 @@ class TwoFluidSolver {
   struct Cell {
     double g0, dg0, p_s, c_s, p_kin, p_fr, mu, mu_kc, lam, K, theta, a_s, a_g;
   };
-  void compute_closures(const FlowField& f, double dt);
+  /// update_theta: recompute the algebraic Theta (once per step: it is lagged by one step so that
+  /// the Theta -> p_s -> velocity -> strain feedback cannot run away within the Picard iterations).
+  void compute_closures(const FlowField& f, double dt, bool update_theta = true);
   void assemble(double dt, const FlowField& old, std::vector<Eigen::Triplet<double>>& T,
                 Eigen::VectorXd& b);
   void solve_theta_transport(double dt, const FlowField& old);

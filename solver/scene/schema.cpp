@@ -190,6 +190,11 @@ std::vector<KeyInfo> build_keys() {
   // --- numerics -----------------------------------------------------------------------------
   k.push_back(enum_key("numerics.mode", DRUMCAL_MEMBER(numerics.mode), {"steady", "transient"},
                        "transient (time-averaged run) or steady (direct steady solve)"));
+  k.push_back(enum_key("numerics.initial_bed", DRUMCAL_MEMBER(numerics.initial_bed),
+                       {"uniform", "lithostatic"},
+                       "initial flat bed: uniform at particles.alpha_init (the study) or in "
+                       "equilibrium with its weight, p_s(alpha, Theta_min) = lithostatic load "
+                       "(same solids mass)"));
   k.push_back(float_key("numerics.cell_size_m", DRUMCAL_MEMBER(numerics.cell_size_m), "m",
                         positive,
                         "radial cell size, also the wall arc length; must be <= drum radius / 2 "
