@@ -439,16 +439,25 @@ void TwoFluidSolver::assemble(double dt, const FlowField& old, std::vector<Eigen
     }
     // Viscous stresses: implicit normal-gradient part, lagged transpose and bulk parts.
     const double mus_f = harmonic(std::max(aP, 0.0) * kP_.mu, std::max(aN, 0.0) * kN.mu);
-    const double bulk_P = std::max(aP, 0.0) * (kP_.lam - 2.0 / 3.0 * kP_.mu);
-    const double bulk_N = std::max(aN, 0.0) * (kN.lam - 2.0 / 3.0 * kN.mu);
-    const double bulk_f = (mus_f > 0) ? w * bulk_P + (1 - w) * bulk_N : 0.0;
+    // Bulk coefficient alpha (lambda - 2/3 mu) at the face, built from the same harmonic means as
+    // mus_f so that mus_f + bulk_f = mus_f / 3 + harm(alpha lambda) >= 0 (an arithmetic mean of
+    // the bulk term next to a harmonic shear viscosity goes negative where mu jumps).
+    const double bulk_f = harmonic(std::max(aP, 0.0) * kP_.lam, std::max(aN, 0.0) * kN.lam) - 2.0 / 3.0 * mus_f;
     const double cs = mus_f * A / dist, cg = mu_g * A / dist;
     Eigen::Matrix2d Gs, Gg;  // face velocity gradients G_ij = d u_i / d x_j
     Gs.row(0) = w * grad_usx_[P].transpose() + (1 - w) * grad_usx_[N].transpose();
     Gs.row(1) = w * grad_usy_[P].transpose() + (1 - w) * grad_usy_[N].transpose();
     Gg.row(0) = w * grad_ugx_[P].transpose() + (1 - w) * grad_ugx_[N].transpose();
     Gg.row(1) = w * grad_ugy_[P].transpose() + (1 - w) * grad_ugy_[N].transpose();
-    const Eigen::Vector2d ts = mus_f * Gs.transpose() * fc.normal * A + bulk_f * Gs.trace() * nA;
+    // Transpose and bulk parts of Eq. 7 split in face coordinates (n, t):
+    //   normal:     (mu_f + bulk_f) du_n/dn  -> implicit, coefficient mu_f/3 + alpha lambda >= 0
+    //               + bulk_f du_t/dt          -> lagged
+    //   tangential: mu_f du_n/dt              -> lagged
+    // Lagging the whole transpose/bulk part (plain deferred correction) made the frictional bed
+    // (mu_fr ~ 1e2 Pa s, strongly variable) unstable; only the tangential derivatives are lagged.
+    const Eigen::Vector2d tf(-fc.normal.y(), fc.normal.x());
+    const double cn = (mus_f + bulk_f) * A / dist;  // implicit normal-gradient coefficient
+    const Eigen::Vector2d ts = (bulk_f * tf.dot(Gs * tf)) * nA + (mus_f * fc.normal.dot(Gs * tf)) * A * tf;
     const Eigen::Vector2d tg = mu_g * Gg.transpose() * fc.normal * A - 2.0 / 3.0 * mu_g * Gg.trace() * nA;
     for (int d = 0; d < 2; ++d) {
       const int sP = idx(P, kUsx + d), sN = idx(N, kUsx + d), gP = idx(P, kUgx + d), gN = idx(N, kUgx + d);
@@ -462,6 +471,14 @@ void TwoFluidSolver::assemble(double dt, const FlowField& old, std::vector<Eigen
       add(gN, gP, -cg);
       b[sP] += ts[d];
       b[sN] -= ts[d];
+      for (int e = 0; e < 2; ++e) {
+        const double c2 = cn * fc.normal[d] * fc.normal[e];
+        const int eP = idx(P, kUsx + e), eN = idx(N, kUsx + e);
+        add(sP, eP, c2);
+        add(sP, eN, -c2);
+        add(sN, eN, c2);
+        add(sN, eP, -c2);
+      }
       b[gP] += tg[d];
       b[gN] -= tg[d];
     }
