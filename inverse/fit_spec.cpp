@@ -21,11 +21,6 @@ namespace fs = std::filesystem;
 
 int line_of(const toml::node* n) { return n ? static_cast<int>(n->source().begin.line) : 0; }
 
-[[noreturn]] void fail(const std::string& file, int line, const std::string& key,
-                       const std::string& what) {
-  throw InputError(input_location(file, line, key) + ": " + what);
-}
-
 std::string num(double v) {
   std::ostringstream os;
   os << v;
@@ -38,28 +33,28 @@ void check_keys(const toml::table& t, const std::vector<std::string>& allowed,
     if (std::find(allowed.begin(), allowed.end(), std::string(k.str())) == allowed.end()) {
       std::string list;
       for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-      fail(file, line_of(&v), prefix + std::string(k.str()), "unknown key (allowed: " + list + ")");
+      throw_input_error(file, line_of(&v), prefix + std::string(k.str()), "unknown key (allowed: " + list + ")");
     }
   }
 }
 
 double number(const toml::node* n, const std::string& file, const std::string& key) {
   auto v = n ? n->value<double>() : std::nullopt;
-  if (!v || !std::isfinite(*v)) fail(file, line_of(n), key, "must be a finite number");
+  if (!v || !std::isfinite(*v)) throw_input_error(file, line_of(n), key, "must be a finite number");
   return *v;
 }
 
 int integer(const toml::node* n, const std::string& file, const std::string& key, int lo, int hi) {
   auto v = n ? n->value<int64_t>() : std::nullopt;
   if (!v || *v < lo || *v > hi)
-    fail(file, line_of(n), key,
+    throw_input_error(file, line_of(n), key,
          "must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
   return static_cast<int>(*v);
 }
 
 std::string string(const toml::node* n, const std::string& file, const std::string& key) {
   auto v = n ? n->value<std::string>() : std::nullopt;
-  if (!v) fail(file, line_of(n), key, "must be a string");
+  if (!v) throw_input_error(file, line_of(n), key, "must be a string");
   return *v;
 }
 
@@ -68,10 +63,10 @@ std::vector<std::pair<std::string, std::string>> override_list(const toml::node*
                                                               const std::string& key) {
   std::vector<std::pair<std::string, std::string>> out;
   const toml::array* a = n->as_array();
-  if (!a) fail(file, line_of(n), key, "must be an array of \"key=value\" strings");
+  if (!a) throw_input_error(file, line_of(n), key, "must be an array of \"key=value\" strings");
   for (const auto& el : *a) {
     auto s = el.value<std::string>();
-    if (!s) fail(file, line_of(&el), key, "entries must be \"key=value\" strings");
+    if (!s) throw_input_error(file, line_of(&el), key, "entries must be \"key=value\" strings");
     out.push_back(split_override(*s, input_location(file, line_of(&el), key)));
   }
   return out;
@@ -146,7 +141,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
 
   // [model]
   const toml::table* m = root["model"].as_table();
-  if (!m) fail(file, 0, "model", "missing: a [model] table with name is required");
+  if (!m) throw_input_error(file, 0, "model", "missing: a [model] table with name is required");
   check_keys(*m, {"name", "base_scene", "overrides"}, file, "model.");
   s.model = string(m->get("name"), file, "model.name");
   {
@@ -155,29 +150,29 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
     if (std::find(valid.begin(), valid.end(), s.model) == valid.end()) {
       std::string list;
       for (const auto& v : valid) list += (list.empty() ? "" : ", ") + v;
-      fail(file, line_of(m->get("name")), "model.name",
+      throw_input_error(file, line_of(m->get("name")), "model.name",
            "unknown model '" + s.model + "' (allowed: " + list + ")");
     }
   }
   if (auto n = m->get("base_scene")) s.base_scene = resolve(base_dir, string(n, file, "model.base_scene"));
   if (s.model == "drum" && s.base_scene.empty())
-    fail(file, line_of(m), "model.base_scene", "required when model.name = \"drum\"");
+    throw_input_error(file, line_of(m), "model.base_scene", "required when model.name = \"drum\"");
   if (auto n = m->get("overrides")) s.model_overrides = override_list(n, file, "model.overrides");
 
   // [targets]
   const toml::table* t = root["targets"].as_table();
-  if (!t) fail(file, 0, "targets", "missing: a [targets] table with file and speeds is required");
+  if (!t) throw_input_error(file, 0, "targets", "missing: a [targets] table with file and speeds is required");
   check_keys(*t, {"file", "speeds"}, file, "targets.");
   s.targets_file = resolve(base_dir, string(t->get("file"), file, "targets.file"));
   const toml::array* sp = t->get("speeds") ? t->get("speeds")->as_array() : nullptr;
   if (!sp || sp->empty())
-    fail(file, line_of(t), "targets.speeds", "must be a non-empty array of speeds in rpm");
+    throw_input_error(file, line_of(t), "targets.speeds", "must be a non-empty array of speeds in rpm");
   for (const auto& el : *sp) {
     const double rpm = number(&el, file, "targets.speeds");
-    if (!(rpm > 0)) fail(file, line_of(&el), "targets.speeds", "speeds must be > 0 rpm");
+    if (!(rpm > 0)) throw_input_error(file, line_of(&el), "targets.speeds", "speeds must be > 0 rpm");
     for (double o : s.speeds)
       if (std::fabs(o - rpm) < 1e-9)
-        fail(file, line_of(&el), "targets.speeds", "speed " + num(rpm) + " rpm is listed twice");
+        throw_input_error(file, line_of(&el), "targets.speeds", "speed " + num(rpm) + " rpm is listed twice");
     s.speeds.push_back(rpm);
   }
 
@@ -188,71 +183,71 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
       if (auto n = w->get(k)) {
         dst = number(n, file, std::string("weights.") + k);
         if (dst < 0)
-          fail(file, line_of(n), std::string("weights.") + k, "must be >= 0 (allowed: [0, inf))");
+          throw_input_error(file, line_of(n), std::string("weights.") + k, "must be >= 0 (allowed: [0, inf))");
       }
     };
     get("angle", s.weight_angle);
     get("profile", s.weight_profile);
     get("active_layer", s.weight_active_layer);
     if (s.weight_angle + s.weight_profile + s.weight_active_layer <= 0)
-      fail(file, line_of(w), "weights", "at least one weight must be > 0");
+      throw_input_error(file, line_of(w), "weights", "at least one weight must be > 0");
   }
 
   // [[parameter]]
   const toml::array* ps = root["parameter"].as_array();
   if (!ps || ps->empty())
-    fail(file, 0, "parameter", "missing: at least one [[parameter]] table is required");
+    throw_input_error(file, 0, "parameter", "missing: at least one [[parameter]] table is required");
   for (size_t i = 0; i < ps->size(); ++i) {
     const toml::table* pt = (*ps)[i].as_table();
     const std::string pre = "parameter[" + std::to_string(i) + "].";
-    if (!pt) fail(file, line_of(&(*ps)[i]), "parameter", "must be [[parameter]] tables");
+    if (!pt) throw_input_error(file, line_of(&(*ps)[i]), "parameter", "must be [[parameter]] tables");
     check_keys(*pt, {"key", "bounds", "scale", "start", "shared", "per_speed"}, file, pre);
     ParameterSpec p;
     p.line = line_of(pt);
     p.key = string(pt->get("key"), file, pre + "key");
     for (const auto& o : s.parameters)
-      if (o.key == p.key) fail(file, p.line, pre + "key", "parameter '" + p.key + "' appears twice");
+      if (o.key == p.key) throw_input_error(file, p.line, pre + "key", "parameter '" + p.key + "' appears twice");
     const toml::node* bn = pt->get("bounds");
     const toml::array* b = bn ? bn->as_array() : nullptr;
-    if (!b || b->size() != 2) fail(file, line_of(bn ? bn : pt), pre + "bounds", "must be [lo, hi]");
+    if (!b || b->size() != 2) throw_input_error(file, line_of(bn ? bn : pt), pre + "bounds", "must be [lo, hi]");
     p.lo = number(&(*b)[0], file, pre + "bounds");
     p.hi = number(&(*b)[1], file, pre + "bounds");
     if (!(p.lo < p.hi))
-      fail(file, line_of(bn), pre + "bounds",
+      throw_input_error(file, line_of(bn), pre + "bounds",
            "inverted or empty bounds [" + num(p.lo) + ", " + num(p.hi) + "] for '" + p.key +
                "' (need lo < hi)");
     if (auto n = pt->get("scale")) {
       const std::string sc = string(n, file, pre + "scale");
       if (sc == "linear") p.scale = Scale::kLinear;
       else if (sc == "log") p.scale = Scale::kLog;
-      else fail(file, line_of(n), pre + "scale", "'" + sc + "' is not allowed (allowed: linear, log)");
+      else throw_input_error(file, line_of(n), pre + "scale", "'" + sc + "' is not allowed (allowed: linear, log)");
       if (p.scale == Scale::kLog && !(p.lo > 0))
-        fail(file, line_of(n), pre + "scale", "log scale needs bounds > 0, got lo = " + num(p.lo));
+        throw_input_error(file, line_of(n), pre + "scale", "log scale needs bounds > 0, got lo = " + num(p.lo));
     }
     const toml::node* sh = pt->get("shared");
     const toml::node* pps = pt->get("per_speed");
     bool shared = true;
     if (sh) {
       auto v = sh->value<bool>();
-      if (!v) fail(file, line_of(sh), pre + "shared", "must be true or false");
+      if (!v) throw_input_error(file, line_of(sh), pre + "shared", "must be true or false");
       shared = *v;
     }
     if (pps) {
       auto v = pps->value<bool>();
-      if (!v) fail(file, line_of(pps), pre + "per_speed", "must be true or false");
+      if (!v) throw_input_error(file, line_of(pps), pre + "per_speed", "must be true or false");
       if (sh && *v == shared)
-        fail(file, line_of(pps), pre + "per_speed", "contradicts shared; give only one of them");
+        throw_input_error(file, line_of(pps), pre + "per_speed", "contradicts shared; give only one of them");
       shared = !*v;
     }
     p.per_speed = !shared;
     const toml::node* st = pt->get("start");
-    if (!st) fail(file, p.line, pre + "start", "missing (a start value inside the bounds)");
+    if (!st) throw_input_error(file, p.line, pre + "start", "missing (a start value inside the bounds)");
     if (const toml::array* sa = st->as_array()) {
       for (const auto& el : *sa) p.start.push_back(number(&el, file, pre + "start"));
       if (!p.per_speed)
-        fail(file, line_of(st), pre + "start", "a list of starts needs per_speed = true");
+        throw_input_error(file, line_of(st), pre + "start", "a list of starts needs per_speed = true");
       if (p.start.size() != s.speeds.size())
-        fail(file, line_of(st), pre + "start",
+        throw_input_error(file, line_of(st), pre + "start",
              "has " + std::to_string(p.start.size()) + " values for " +
                  std::to_string(s.speeds.size()) + " speeds");
     } else {
@@ -260,7 +255,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
     }
     for (double v : p.start)
       if (!(v >= p.lo && v <= p.hi))
-        fail(file, line_of(st), pre + "start",
+        throw_input_error(file, line_of(st), pre + "start",
              "start " + num(v) + " is outside the bounds [" + num(p.lo) + ", " + num(p.hi) + "]");
     s.parameters.push_back(std::move(p));
   }
@@ -278,7 +273,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
       try {
         op.name = canonical_optimizer_name(string(n, file, "optimizer.name"));
       } catch (const std::invalid_argument& e) {
-        fail(file, line_of(n), "optimizer.name", e.what());
+        throw_input_error(file, line_of(n), "optimizer.name", e.what());
       }
     }
     if (auto n = o->get("max_evaluations"))
@@ -292,7 +287,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
       if (auto n = o->get(k)) {
         dst = number(n, file, std::string("optimizer.") + k);
         if (!(dst > 0 && dst <= hi))
-          fail(file, line_of(n), std::string("optimizer.") + k,
+          throw_input_error(file, line_of(n), std::string("optimizer.") + k,
                "= " + num(dst) + " is outside (0, " + num(hi) + "]");
       }
     };
@@ -306,13 +301,13 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
     positive("svd_flag_ratio", op.svd_flag_ratio, 1.0);
     if (auto n = o->get("bounds_line_search")) {
       auto v = n->value<bool>();
-      if (!v) fail(file, line_of(n), "optimizer.bounds_line_search", "must be true or false");
+      if (!v) throw_input_error(file, line_of(n), "optimizer.bounds_line_search", "must be true or false");
       op.bounds_line_search = *v;
     }
     if (auto n = o->get("multistart_design")) {
       op.multistart_design = string(n, file, "optimizer.multistart_design");
       if (op.multistart_design != "lhs" && op.multistart_design != "random")
-        fail(file, line_of(n), "optimizer.multistart_design",
+        throw_input_error(file, line_of(n), "optimizer.multistart_design",
              "'" + op.multistart_design + "' is not allowed (allowed: lhs, random)");
     }
     if (auto n = o->get("local_optimizer")) {
@@ -320,10 +315,10 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
       try {
         lo = canonical_optimizer_name(string(n, file, "optimizer.local_optimizer"));
       } catch (const std::invalid_argument& e) {
-        fail(file, line_of(n), "optimizer.local_optimizer", e.what());
+        throw_input_error(file, line_of(n), "optimizer.local_optimizer", e.what());
       }
       if (lo != "bobyqa" && lo != "cobyla" && lo != "sbplx")
-        fail(file, line_of(n), "optimizer.local_optimizer",
+        throw_input_error(file, line_of(n), "optimizer.local_optimizer",
              "'" + lo + "' is not a local NLopt optimizer (allowed: bobyqa, cobyla, sbplx)");
       op.local_optimizer = lo;
     }

@@ -18,20 +18,15 @@ namespace fs = std::filesystem;
 
 int line_of(const toml::node* n) { return n ? static_cast<int>(n->source().begin.line) : 0; }
 
-[[noreturn]] void fail(const std::string& file, int line, const std::string& key,
-                       const std::string& what) {
-  throw InputError(input_location(file, line, key) + ": " + what);
-}
-
 double get_number(const toml::table& t, const std::string& key, const std::string& file,
                   const std::string& path, int table_line) {
   const toml::node* n = t.get(key);
-  if (!n) fail(file, table_line, path, "missing (a number is required)");
+  if (!n) throw_input_error(file, table_line, path, "missing (a number is required)");
   if (auto v = n->value<double>()) {
-    if (!std::isfinite(*v)) fail(file, line_of(n), path, "must be a finite number");
+    if (!std::isfinite(*v)) throw_input_error(file, line_of(n), path, "must be a finite number");
     return *v;
   }
-  fail(file, line_of(n), path, "must be a number");
+  throw_input_error(file, line_of(n), path, "must be a number");
 }
 
 std::optional<double> get_optional_number(const toml::table& t, const std::string& key,
@@ -39,17 +34,17 @@ std::optional<double> get_optional_number(const toml::table& t, const std::strin
   const toml::node* n = t.get(key);
   if (!n) return std::nullopt;
   if (auto v = n->value<double>()) {
-    if (!std::isfinite(*v)) fail(file, line_of(n), path, "must be a finite number");
+    if (!std::isfinite(*v)) throw_input_error(file, line_of(n), path, "must be a finite number");
     return *v;
   }
-  fail(file, line_of(n), path, "must be a number");
+  throw_input_error(file, line_of(n), path, "must be a number");
 }
 
 std::string get_string(const toml::table& t, const std::string& key, const std::string& file,
                        const std::string& path, bool required, int table_line) {
   const toml::node* n = t.get(key);
   if (!n) {
-    if (required) fail(file, table_line, path, "missing (a string is required)");
+    if (required) throw_input_error(file, table_line, path, "missing (a string is required)");
     return {};
   }
   if (auto v = n->value<std::string>()) return *v;
@@ -58,7 +53,7 @@ std::string get_string(const toml::table& t, const std::string& key, const std::
     os << *n->as_date();
     return os.str();
   }
-  fail(file, line_of(n), path, "must be a string");
+  throw_input_error(file, line_of(n), path, "must be a string");
 }
 
 void check_keys(const toml::table& t, const std::vector<std::string>& allowed,
@@ -69,7 +64,7 @@ void check_keys(const toml::table& t, const std::vector<std::string>& allowed,
     if (!ok) {
       std::string list;
       for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-      fail(file, line_of(&v), prefix + std::string(k.str()),
+      throw_input_error(file, line_of(&v), prefix + std::string(k.str()),
            "unknown key (allowed: " + list + ")");
     }
   }
@@ -99,9 +94,9 @@ std::vector<ProfileTarget> read_profile_csv(const std::string& csv_path, const s
                                             int line, const std::string& key,
                                             const SigmaPolicy& policy) {
   std::ifstream in(csv_path);
-  if (!in) fail(file, line, key, "cannot open profile CSV '" + csv_path + "'");
+  if (!in) throw_input_error(file, line, key, "cannot open profile CSV '" + csv_path + "'");
   std::string header;
-  if (!std::getline(in, header)) fail(file, line, key, "profile CSV '" + csv_path + "' is empty");
+  if (!std::getline(in, header)) throw_input_error(file, line, key, "profile CSV '" + csv_path + "' is empty");
   const auto cols = split_csv_line(header);
   int c_r = -1, c_u = -1, c_se = -1;
   for (size_t i = 0; i < cols.size(); ++i) {
@@ -110,7 +105,7 @@ std::vector<ProfileTarget> read_profile_csv(const std::string& csv_path, const s
     if (cols[i] == "u_t_stderr_m_s") c_se = static_cast<int>(i);
   }
   if (c_r < 0 || c_u < 0)
-    fail(file, line, key,
+    throw_input_error(file, line, key,
          "profile CSV '" + csv_path +
              "' needs header columns r_over_R and u_t_m_s (optional u_t_stderr_m_s), got '" +
              header + "'");
@@ -123,14 +118,14 @@ std::vector<ProfileTarget> read_profile_csv(const std::string& csv_path, const s
     const auto cells = split_csv_line(row);
     auto cell = [&](int c) {
       if (c >= static_cast<int>(cells.size()))
-        fail(file, line, key, csv_path + ":" + std::to_string(row_no) + ": missing column");
+        throw_input_error(file, line, key, csv_path + ":" + std::to_string(row_no) + ": missing column");
       try {
         size_t pos = 0;
         const double v = std::stod(cells[c], &pos);
         if (pos != cells[c].size() || !std::isfinite(v)) throw std::invalid_argument("x");
         return v;
       } catch (const std::exception&) {
-        fail(file, line, key,
+        throw_input_error(file, line, key,
              csv_path + ":" + std::to_string(row_no) + ": '" + cells[c] + "' is not a number");
       }
     };
@@ -143,7 +138,7 @@ std::vector<ProfileTarget> read_profile_csv(const std::string& csv_path, const s
     if (policy.use_stderr && c_se >= 0) p.sigma = std::max(p.sigma, cell(c_se));
     out.push_back(p);
   }
-  if (out.empty()) fail(file, line, key, "profile CSV '" + csv_path + "' has no data rows");
+  if (out.empty()) throw_input_error(file, line, key, "profile CSV '" + csv_path + "' has no data rows");
   return out;
 }
 
@@ -153,13 +148,13 @@ void validate_profile(const std::vector<ProfileTarget>& prof, const std::string&
     const auto& p = prof[i];
     const std::string at = " (point " + std::to_string(i + 1) + ")";
     if (!(p.r_over_R >= 0.0 && p.r_over_R <= 1.0))
-      fail(file, line, key,
+      throw_input_error(file, line, key,
            "r_over_R = " + std::to_string(p.r_over_R) + " is outside [0, 1]" + at);
     if (!(p.sigma > 0.0))
-      fail(file, line, key,
+      throw_input_error(file, line, key,
            "sigma = " + std::to_string(p.sigma) + " must be > 0 (allowed: (0, inf) m/s)" + at);
     if (i > 0 && !(p.r_over_R > prof[i - 1].r_over_R))
-      fail(file, line, key, "r_over_R must be strictly increasing, but " +
+      throw_input_error(file, line, key, "r_over_R must be strictly increasing, but " +
                                 std::to_string(p.r_over_R) + " follows " +
                                 std::to_string(prof[i - 1].r_over_R) + at);
   }
@@ -207,10 +202,10 @@ Targets parse_targets(const std::string& text, const std::string& file,
         get_string(*pv, "uncertainty_policy", file, "provenance.uncertainty_policy", false, l);
     if (const toml::node* fn = pv->get("files")) {
       const toml::array* arr = fn->as_array();
-      if (!arr) fail(file, line_of(fn), "provenance.files", "must be an array of tables");
+      if (!arr) throw_input_error(file, line_of(fn), "provenance.files", "must be an array of tables");
       for (const auto& el : *arr) {
         const toml::table* ft = el.as_table();
-        if (!ft) fail(file, line_of(&el), "provenance.files", "entries must be { file, sha256 }");
+        if (!ft) throw_input_error(file, line_of(&el), "provenance.files", "entries must be { file, sha256 }");
         check_keys(*ft, {"file", "sha256"}, file, "provenance.files.");
         TargetFile f;
         f.file = get_string(*ft, "file", file, "provenance.files.file", true, line_of(ft));
@@ -219,7 +214,7 @@ Targets parse_targets(const std::string& text, const std::string& file,
       }
     }
   } else {
-    fail(file, 0, "provenance", "missing: a [provenance] table with source and how is required");
+    throw_input_error(file, 0, "provenance", "missing: a [provenance] table with source and how is required");
   }
 
   SigmaPolicy policy;
@@ -233,22 +228,22 @@ Targets parse_targets(const std::string& text, const std::string& file,
       policy.rel = *v;
     if (const toml::node* n = u->get("profile_use_stderr")) {
       auto b = n->value<bool>();
-      if (!b) fail(file, line_of(n), "uncertainty.profile_use_stderr", "must be true or false");
+      if (!b) throw_input_error(file, line_of(n), "uncertainty.profile_use_stderr", "must be true or false");
       policy.use_stderr = *b;
     }
     if (policy.abs_m_s < 0 || policy.rel < 0 || (policy.abs_m_s == 0 && policy.rel == 0 &&
                                                  !policy.use_stderr))
-      fail(file, line_of(u), "uncertainty",
+      throw_input_error(file, line_of(u), "uncertainty",
            "profile_sigma_abs_m_s and profile_sigma_rel must be >= 0 and not both zero");
   }
 
   const toml::array* sp = root["speed"].as_array();
   if (!sp || sp->empty())
-    fail(file, 0, "speed", "missing: at least one [[speed]] table is required");
+    throw_input_error(file, 0, "speed", "missing: at least one [[speed]] table is required");
   for (size_t i = 0; i < sp->size(); ++i) {
     const toml::table* st = (*sp)[i].as_table();
     const std::string pre = "speed[" + std::to_string(i) + "].";
-    if (!st) fail(file, line_of(&(*sp)[i]), "speed", "must be an array of tables ([[speed]])");
+    if (!st) throw_input_error(file, line_of(&(*sp)[i]), "speed", "must be an array of tables ([[speed]])");
     check_keys(*st,
                {"rpm", "angle_of_repose_deg", "angle_sigma_deg", "active_layer_m",
                 "active_layer_sigma_m", "profile", "profile_csv"},
@@ -257,54 +252,54 @@ Targets parse_targets(const std::string& text, const std::string& file,
     SpeedTarget s;
     s.line = l;
     s.rpm = get_number(*st, "rpm", file, pre + "rpm", l);
-    if (!(s.rpm > 0)) fail(file, line_of(st->get("rpm")), pre + "rpm", "must be > 0");
+    if (!(s.rpm > 0)) throw_input_error(file, line_of(st->get("rpm")), pre + "rpm", "must be > 0");
     for (const auto& o : t.speeds)
       if (std::fabs(o.rpm - s.rpm) < 1e-9)
-        fail(file, l, pre + "rpm", "speed " + std::to_string(s.rpm) + " rpm appears twice");
+        throw_input_error(file, l, pre + "rpm", "speed " + std::to_string(s.rpm) + " rpm appears twice");
     {
       const toml::node* an = st->get("angle_of_repose_deg");
-      if (!an) fail(file, l, pre + "angle_of_repose_deg", "missing (a number, or nan for none)");
+      if (!an) throw_input_error(file, l, pre + "angle_of_repose_deg", "missing (a number, or nan for none)");
       auto v = an->value<double>();
-      if (!v) fail(file, line_of(an), pre + "angle_of_repose_deg", "must be a number (or nan)");
+      if (!v) throw_input_error(file, line_of(an), pre + "angle_of_repose_deg", "must be a number (or nan)");
       s.angle_deg = *v;
     }
     if (!std::isnan(s.angle_deg) && !(s.angle_deg > -90 && s.angle_deg < 90))
-      fail(file, line_of(st->get("angle_of_repose_deg")), pre + "angle_of_repose_deg",
+      throw_input_error(file, line_of(st->get("angle_of_repose_deg")), pre + "angle_of_repose_deg",
            "must be in (-90, 90) degrees");
     s.angle_sigma_deg = get_number(*st, "angle_sigma_deg", file, pre + "angle_sigma_deg", l);
     if (!(s.angle_sigma_deg > 0))
-      fail(file, line_of(st->get("angle_sigma_deg")), pre + "angle_sigma_deg",
+      throw_input_error(file, line_of(st->get("angle_sigma_deg")), pre + "angle_sigma_deg",
            "= " + std::to_string(s.angle_sigma_deg) + " must be > 0 (allowed: (0, inf) degrees)");
     s.active_layer_m = get_optional_number(*st, "active_layer_m", file, pre + "active_layer_m");
     s.active_layer_sigma_m =
         get_optional_number(*st, "active_layer_sigma_m", file, pre + "active_layer_sigma_m");
     if (s.active_layer_m && !(*s.active_layer_m > 0))
-      fail(file, line_of(st->get("active_layer_m")), pre + "active_layer_m", "must be > 0 m");
+      throw_input_error(file, line_of(st->get("active_layer_m")), pre + "active_layer_m", "must be > 0 m");
     if (s.active_layer_sigma_m && !(*s.active_layer_sigma_m > 0))
-      fail(file, line_of(st->get("active_layer_sigma_m")), pre + "active_layer_sigma_m",
+      throw_input_error(file, line_of(st->get("active_layer_sigma_m")), pre + "active_layer_sigma_m",
            "= " + std::to_string(*s.active_layer_sigma_m) +
                " must be > 0 (allowed: (0, inf) m)");
     if (s.active_layer_sigma_m && !s.active_layer_m)
-      fail(file, l, pre + "active_layer_sigma_m", "given without active_layer_m");
+      throw_input_error(file, l, pre + "active_layer_sigma_m", "given without active_layer_m");
 
     const toml::node* pin = st->get("profile");
     const toml::node* pcsv = st->get("profile_csv");
     if (pin && pcsv)
-      fail(file, line_of(pcsv), pre + "profile_csv", "give either profile or profile_csv, not both");
+      throw_input_error(file, line_of(pcsv), pre + "profile_csv", "give either profile or profile_csv, not both");
     if (pin) {
       const toml::array* arr = pin->as_array();
-      if (!arr) fail(file, line_of(pin), pre + "profile", "must be [[r_over_R, u_t, sigma], ...]");
+      if (!arr) throw_input_error(file, line_of(pin), pre + "profile", "must be [[r_over_R, u_t, sigma], ...]");
       for (const auto& el : *arr) {
         const toml::array* row = el.as_array();
         if (!row || row->size() != 3)
-          fail(file, line_of(&el), pre + "profile",
+          throw_input_error(file, line_of(&el), pre + "profile",
                "each point must be [r_over_R, u_t_m_s, sigma_m_s]");
         ProfileTarget p;
         double* dst[3] = {&p.r_over_R, &p.u_t, &p.sigma};
         for (int c = 0; c < 3; ++c) {
           auto v = (*row)[static_cast<size_t>(c)].value<double>();
           if (!v || !std::isfinite(*v))
-            fail(file, line_of(&el), pre + "profile", "entries must be finite numbers");
+            throw_input_error(file, line_of(&el), pre + "profile", "entries must be finite numbers");
           *dst[c] = *v;
         }
         s.profile.push_back(p);
@@ -313,7 +308,7 @@ Targets parse_targets(const std::string& text, const std::string& file,
       validate_profile(s.profile, file, line_of(pin), pre + "profile");
     } else if (pcsv) {
       auto name = pcsv->value<std::string>();
-      if (!name) fail(file, line_of(pcsv), pre + "profile_csv", "must be a file name (string)");
+      if (!name) throw_input_error(file, line_of(pcsv), pre + "profile_csv", "must be a file name (string)");
       fs::path p(*name);
       if (p.is_relative()) p = fs::path(base_dir) / p;
       s.profile = read_profile_csv(p.string(), file, line_of(pcsv), pre + "profile_csv", policy);

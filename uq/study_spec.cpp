@@ -55,7 +55,7 @@ class Reader {
 
   [[noreturn]] void fail(const toml::node* n, const std::string& key, const std::string& what) const {
     const int line = n ? static_cast<int>(n->source().begin.line) : 0;
-    throw InputError(input_location(file_, line, key) + ": " + what);
+    throw_input_error(file_, line, key, what);
   }
 
   void check_keys(const toml::table& t, const std::string& prefix,

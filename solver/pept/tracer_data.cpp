@@ -14,20 +14,16 @@
 namespace drumcal::pept {
 namespace {
 
-[[noreturn]] void fail(const std::string& file, int line, const std::string& key, const std::string& what) {
-  throw InputError(input_location(file, line, key) + ": " + what);
-}
-
 int line_of(const toml::node* n) { return n ? static_cast<int>(n->source().begin.line) : 0; }
 
 double number(const toml::node& n, const std::string& file, const std::string& key) {
   if (auto v = n.value<double>()) return *v;
-  fail(file, line_of(&n), key, "must be a number");
+  throw_input_error(file, line_of(&n), key, "must be a number");
 }
 
 Eigen::Vector3d vec3(const toml::node& n, const std::string& file, const std::string& key) {
   const toml::array* a = n.as_array();
-  if (!a || a->size() != 3) fail(file, line_of(&n), key, "must be an array of 3 numbers [x, y, z]");
+  if (!a || a->size() != 3) throw_input_error(file, line_of(&n), key, "must be an array of 3 numbers [x, y, z]");
   Eigen::Vector3d v;
   for (int i = 0; i < 3; ++i) v[i] = number(*a->get(i), file, key);
   return v;
@@ -66,15 +62,15 @@ DrumHeader read_drum_header(const std::string& path) {
   DrumHeader h;
   h.source = path;
   for (const auto& [k, v] : root)
-    if (k.str() != "drum") fail(path, line_of(&v), std::string(k.str()), "unknown table or key (allowed: [drum])");
+    if (k.str() != "drum") throw_input_error(path, line_of(&v), std::string(k.str()), "unknown table or key (allowed: [drum])");
   const toml::table* d = root["drum"].as_table();
-  if (!d) fail(path, 0, "drum", "missing [drum] table");
+  if (!d) throw_input_error(path, 0, "drum", "missing [drum] table");
   for (const auto& [k, v] : *d) {
     const std::string key = "drum." + std::string(k.str());
     const std::string name(k.str());
     if (name == "units") {
       auto s = v.value<std::string>();
-      if (!s || (*s != "m" && *s != "mm")) fail(path, line_of(&v), key, "must be \"m\" or \"mm\"");
+      if (!s || (*s != "m" && *s != "mm")) throw_input_error(path, line_of(&v), key, "must be \"m\" or \"mm\"");
       h.units = *s;
     } else if (name == "centre") {
       h.centre = vec3(v, path, key);
@@ -84,19 +80,19 @@ DrumHeader read_drum_header(const std::string& path) {
       h.up = vec3(v, path, key);
     } else if (name == "radius") {
       h.radius = number(v, path, key);
-      if (!(h.radius > 0)) fail(path, line_of(&v), key, "must be > 0");
+      if (!(h.radius > 0)) throw_input_error(path, line_of(&v), key, "must be > 0");
     } else if (name == "rpm") {
       h.rpm = number(v, path, key);
-      if (!(h.rpm > 0)) fail(path, line_of(&v), key, "must be > 0 (give the sense with drum.sense)");
+      if (!(h.rpm > 0)) throw_input_error(path, line_of(&v), key, "must be > 0 (give the sense with drum.sense)");
     } else if (name == "sense") {
       auto s = v.value<std::string>();
-      if (!s || (*s != "ccw" && *s != "cw")) fail(path, line_of(&v), key, "must be \"ccw\" or \"cw\"");
+      if (!s || (*s != "ccw" && *s != "cw")) throw_input_error(path, line_of(&v), key, "must be \"ccw\" or \"cw\"");
       h.sense = *s;
     } else if (name == "alpha_bulk") {
       h.alpha_bulk = number(v, path, key);
-      if (!(h.alpha_bulk > 0 && h.alpha_bulk < 1)) fail(path, line_of(&v), key, "must be in (0, 1)");
+      if (!(h.alpha_bulk > 0 && h.alpha_bulk < 1)) throw_input_error(path, line_of(&v), key, "must be in (0, 1)");
     } else {
-      fail(path, line_of(&v), key,
+      throw_input_error(path, line_of(&v), key,
            "unknown key (allowed: units, centre, radius, axis, up, rpm, sense, alpha_bulk)");
     }
   }
@@ -129,7 +125,7 @@ std::vector<TrackSegment> read_tracer_csv(const std::string& path, const DrumHea
   std::ifstream in(path);
   if (!in) throw InputError(path + ": cannot open tracer file");
   std::string line;
-  if (!std::getline(in, line)) fail(path, 1, "", "empty tracer file (need a header row t_s,x,y,z[,id])");
+  if (!std::getline(in, line)) throw_input_error(path, 1, "", "empty tracer file (need a header row t_s,x,y,z[,id])");
   std::vector<std::string> cols;
   {
     std::stringstream ss(line);
@@ -145,7 +141,7 @@ std::vector<TrackSegment> read_tracer_csv(const std::string& path, const DrumHea
         if (c != a) {
           const std::string u = c.substr(2);
           if (u != h.units)
-            fail(path, 1, c, "column is in " + u + " but the declared units are " + h.units +
+            throw_input_error(path, 1, c, "column is in " + u + " but the declared units are " + h.units +
                                  " (drum.units / --units)");
         }
         slot = i;
@@ -156,10 +152,10 @@ std::vector<TrackSegment> read_tracer_csv(const std::string& path, const DrumHea
     if (c == "t_s" || c == "t") ct = i;
     else if (c == "id" || c == "tracer" || c == "tracer_id") cid = i;
     else if (coord('x', cx) || coord('y', cy) || coord('z', cz)) {}
-    else if (c == "t_ms") fail(path, 1, c, "time must be in seconds (column t_s)");
+    else if (c == "t_ms") throw_input_error(path, 1, c, "time must be in seconds (column t_s)");
   }
   if (ct < 0 || cx < 0 || cy < 0 || cz < 0)
-    fail(path, 1, "", "header row '" + line + "' must name the columns t_s, x, y, z (optionally "
+    throw_input_error(path, 1, "", "header row '" + line + "' must name the columns t_s, x, y, z (optionally "
                       "x_m/x_mm, ..., and id)");
   struct Row { double t; Eigen::Vector3d p; };
   std::map<std::string, std::vector<Row>> by_id;
@@ -174,19 +170,19 @@ std::vector<TrackSegment> read_tracer_csv(const std::string& path, const DrumHea
     std::string c;
     while (std::getline(ss, c, ',')) f.push_back(trim(c));
     if (f.size() != ncol)
-      fail(path, lineno, "", "has " + std::to_string(f.size()) + " fields, the header has " + std::to_string(ncol));
+      throw_input_error(path, lineno, "", "has " + std::to_string(f.size()) + " fields, the header has " + std::to_string(ncol));
     auto num = [&](int k) {
       char* end = nullptr;
       const double v = std::strtod(f[k].c_str(), &end);
       if (f[k].empty() || *end != '\0' || !std::isfinite(v))
-        fail(path, lineno, cols[k], "'" + f[k] + "' is not a finite number");
+        throw_input_error(path, lineno, cols[k], "'" + f[k] + "' is not a finite number");
       return v;
     };
     Row r{num(ct), {num(cx), num(cy), num(cz)}};
     by_id[cid >= 0 ? f[cid] : std::string()].push_back(r);
     ++n;
   }
-  if (n == 0) fail(path, lineno, "", "no data rows");
+  if (n == 0) throw_input_error(path, lineno, "", "no data rows");
   std::vector<TrackSegment> segs;
   std::vector<double> all_dt;
   double t_first = 1e300, t_last = -1e300;

@@ -21,4 +21,10 @@ inline std::string input_location(const std::string& file, int line, const std::
   return s;
 }
 
+/// Throws InputError("FILE:LINE: key 'KEY': WHAT"): the one way the readers report bad input.
+[[noreturn]] inline void throw_input_error(const std::string& file, int line, const std::string& key,
+                                           const std::string& what) {
+  throw InputError(input_location(file, line, key) + ": " + what);
+}
+
 }  // namespace drumcal
