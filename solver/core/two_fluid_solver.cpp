@@ -8,6 +8,7 @@
 #include <limits>
 #include <sstream>
 
+#include "boundary/wall_normal_stress.hpp"
 #include "closures/ktgf.hpp"
 
 namespace drumcal {
@@ -21,23 +22,19 @@ double now_s() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
-/// A linear form sum_k coef_k x[col_k] + c over the coupled unknowns (a face flux).
-struct LinForm {
-  int n = 0;
-  int col[12];
-  double coef[12];
-  double c = 0.0;
-  void add(int column, double value) {
-    col[n] = column;
-    coef[n] = value;
-    ++n;
+/// Gauss gradient of a cell field whose face values face_value(face) gives:
+/// grad q_P = (1/V_P) sum_f q_f n_f A_f (outward normals).
+template <class FaceValue>
+std::vector<Eigen::Vector2d> gauss_gradient(const DrumMesh& mesh, FaceValue&& face_value) {
+  std::vector<Eigen::Vector2d> out(mesh.num_cells(), Eigen::Vector2d::Zero());
+  for (const Face& fc : mesh.faces()) {
+    const double qf = face_value(fc);
+    out[fc.owner] += qf * fc.length * fc.normal;
+    if (fc.neighbour >= 0) out[fc.neighbour] -= qf * fc.length * fc.normal;
   }
-  double eval(const Eigen::VectorXd& x) const {
-    double s = c;
-    for (int k = 0; k < n; ++k) s += coef[k] * x[col[k]];
-    return s;
-  }
-};
+  for (int c = 0; c < mesh.num_cells(); ++c) out[c] /= mesh.area(c);
+  return out;
+}
 
 double harmonic(double a, double b) { return (a > 0 && b > 0) ? 2.0 * a * b / (a + b) : 0.0; }
 
@@ -113,6 +110,16 @@ TwoFluidSolver::TwoFluidSolver(const Scene& scene, DrumMesh mesh)
 Eigen::Vector2d TwoFluidSolver::wall_velocity(const Eigen::Vector2d& x) const {
   const double w = scene_.operation.omega();
   return {-w * x.y(), w * x.x()};
+}
+
+WallResponse TwoFluidSolver::wall_response(const Face& fc, double& slip) const {
+  const int P = fc.owner;
+  const Cell& k = cell_[P];
+  const Eigen::Vector2d uw = wall_velocity(fc.centre);
+  const Eigen::Vector2d t(-fc.normal.y(), fc.normal.x());  // direction of counter-clockwise motion
+  slip = Eigen::Vector2d(f_.us_x[P] - uw.x(), f_.us_y[P] - uw.y()).dot(t);
+  const double n_f = wall_normal_stress(scene_.models.friction.model, k.p_kin, k.p_fr);
+  return wall_->evaluate({std::max(f_.alpha_s[P], 0.0), k.g0, k.theta, slip, n_f});
 }
 
 void TwoFluidSolver::initialise_flat_bed() {
@@ -219,56 +226,39 @@ double TwoFluidSolver::solids_volume() const {
 /// kind 4/5: gas velocity x/y (no-slip: wall velocity).
 void TwoFluidSolver::gradients(const Eigen::VectorXd& q, std::vector<Eigen::Vector2d>& g,
                                int kind) const {
-  const int n = mesh_.num_cells();
-  std::vector<Eigen::Vector2d> out(n, Eigen::Vector2d::Zero());
   const bool solids_no_slip = scene_.wall.solids == "no_slip";
-  for (const Face& fc : mesh_.faces()) {
+  g = gauss_gradient(mesh_, [&](const Face& fc) {
     const int P = fc.owner, N = fc.neighbour;
-    double qf;
-    if (N >= 0) {
-      qf = fc.weight * q[P] + (1 - fc.weight) * q[N];
-    } else if (kind == 1) {
-      qf = q[P] + g[P].dot(fc.centre - mesh_.centroid(P));
-    } else if ((kind == 2 || kind == 3) && solids_no_slip) {
-      qf = wall_velocity(fc.centre)[kind - 2];
-    } else if (kind == 4 || kind == 5) {
-      qf = wall_velocity(fc.centre)[kind - 4];
-    } else {
-      qf = q[P];
-    }
-    out[P] += qf * fc.length * fc.normal;
-    if (N >= 0) out[N] -= qf * fc.length * fc.normal;
-  }
-  for (int c = 0; c < n; ++c) out[c] /= mesh_.area(c);
-  g.swap(out);
+    if (N >= 0) return fc.weight * q[P] + (1 - fc.weight) * q[N];
+    if (kind == 1) return q[P] + g[P].dot(fc.centre - mesh_.centroid(P));
+    if ((kind == 2 || kind == 3) && solids_no_slip) return wall_velocity(fc.centre)[kind - 2];
+    if (kind == 4 || kind == 5) return wall_velocity(fc.centre)[kind - 4];
+    return q[P];
+  });
 }
 
 void TwoFluidSolver::solids_pressure_gradient() {
-  const int n = mesh_.num_cells();
-  std::vector<Eigen::Vector2d> out(n, Eigen::Vector2d::Zero());
-  for (const Face& fc : mesh_.faces()) {
+  grad_ps_ = gauss_gradient(mesh_, [&](const Face& fc) {
     const int P = fc.owner, N = fc.neighbour;
-    double qf;
-    if (N >= 0) qf = solids_pressure_face(cell_[P].p_s, cell_[N].p_s, 0, 0, 0, 0, fc.weight).k;
-    else qf = cell_[P].p_s + grad_ps_[P].dot(fc.centre - mesh_.centroid(P));
-    out[P] += qf * fc.length * fc.normal;
-    if (N >= 0) out[N] -= qf * fc.length * fc.normal;
-  }
-  for (int c = 0; c < n; ++c) out[c] /= mesh_.area(c);
-  grad_ps_.swap(out);
+    if (N >= 0) return solids_pressure_face(cell_[P].p_s, cell_[N].p_s, 0, 0, 0, 0, fc.weight).k;
+    return cell_[P].p_s + grad_ps_[P].dot(fc.centre - mesh_.centroid(P));
+  });
 }
 
-void TwoFluidSolver::refresh_closures() {
+void TwoFluidSolver::update_closures(double dt, bool update_theta) {
   gradients(f_.p, grad_p_, 1);
   gradients(f_.us_x, grad_usx_, 2);
   gradients(f_.us_y, grad_usy_, 3);
   gradients(f_.ug_x, grad_ugx_, 4);
   gradients(f_.ug_y, grad_ugy_, 5);
-  compute_closures(f_, scene_.numerics.dt_s);
+  compute_closures(dt, update_theta);
   solids_pressure_gradient();
 }
 
-void TwoFluidSolver::compute_closures(const FlowField& f, double dt, bool update_theta) {
+void TwoFluidSolver::refresh_closures() { update_closures(scene_.numerics.dt_s, true); }
+
+void TwoFluidSolver::compute_closures(double dt, bool update_theta) {
+  const FlowField& f = f_;
   const auto& P = scene_.particles;
   const auto& reg = scene_.numerics.regularisation;
   const double rho = P.density_kgm3, d = P.diameter_m, e = P.restitution, amax = P.alpha_max;
@@ -327,13 +317,12 @@ void TwoFluidSolver::compute_closures(const FlowField& f, double dt, bool update
     vg[Pc] += mg;
     vg[N] += mg;
   }
-  auto& ff = const_cast<FlowField&>(f);
   for (int c = 0; c < n; ++c) {
     cell_[c].a_s += vs[c] / mesh_.area(c);
     cell_[c].a_g += vg[c] / mesh_.area(c);
-    ff.p_s[c] = cell_[c].p_s;
-    ff.mu_s[c] = cell_[c].mu;
-    if (algebraic) ff.theta[c] = cell_[c].theta;
+    f_.p_s[c] = cell_[c].p_s;
+    f_.mu_s[c] = cell_[c].mu;
+    if (algebraic) f_.theta[c] = cell_[c].theta;
   }
 }
 
@@ -508,15 +497,7 @@ void TwoFluidSolver::assemble(double dt, const FlowField& old, std::vector<Eigen
       return L;
     };
     const LinForm Us = velocity_flux(kUsx, Dsp, Dsps);
-    {
-      FaceFlux& ff = face_Us_[&fc - &mesh_.faces()[0]];
-      ff.n = Us.n;
-      ff.c = Us.c;
-      for (int k2 = 0; k2 < Us.n; ++k2) {
-        ff.col[k2] = Us.col[k2];
-        ff.coef[k2] = Us.coef[k2];
-      }
-    }
+    face_Us_[&fc - &mesh_.faces()[0]] = Us;
     const LinForm Ug = velocity_flux(kUgx, Dgp, Dgps);
     const double Us0 = Us.eval(x), Ug0 = Ug.eval(x);
     const int upS = Us0 >= 0 ? P : N, upG = Ug0 >= 0 ? P : N;
@@ -591,9 +572,8 @@ void TwoFluidSolver::assemble(double dt, const FlowField& old, std::vector<Eigen
     // Solids: the wall model (no-slip, free-slip, Johnson-Jackson Eq. 26).
     const double amu = std::max(a, 0.0) * k.mu;
     const double cs = amu * A / fc.dist;
-    const double slip0 = Eigen::Vector2d(f_.us_x[P] - uw.x(), f_.us_y[P] - uw.y()).dot(t);
-    const double n_f = (scene_.models.friction.model == "johnson_jackson") ? k.p_fr : k.p_kin;
-    const WallResponse wr = wall_->evaluate({std::max(a, 0.0), k.g0, k.theta, slip0, n_f});
+    double slip0 = 0.0;
+    const WallResponse wr = wall_response(fc, slip0);
     for (int i = 0; i < 2; ++i) {
       for (int j = 0; j < 2; ++j) {
         double coef;
@@ -646,12 +626,8 @@ void TwoFluidSolver::solve_theta_transport(double dt, const FlowField& old) {
     const int P = fc.owner, N = fc.neighbour;
     if (N < 0) {
       // Johnson-Jackson granular-energy wall flux (into the bed), lagged.
-      const Cell& k = cell_[P];
-      const Eigen::Vector2d uw = wall_velocity(fc.centre);
-      const Eigen::Vector2d t(-fc.normal.y(), fc.normal.x());
-      const double slip = Eigen::Vector2d(f_.us_x[P] - uw.x(), f_.us_y[P] - uw.y()).dot(t);
-      const double n_f = (scene_.models.friction.model == "johnson_jackson") ? k.p_fr : k.p_kin;
-      const WallResponse wr = wall_->evaluate({std::max(f_.alpha_s[P], 0.0), k.g0, k.theta, slip, n_f});
+      double slip = 0.0;
+      const WallResponse wr = wall_response(fc, slip);
       rhs[P] += wr.theta_flux * fc.length;
       T.emplace_back(P, P, 0.0);
       continue;
@@ -700,7 +676,7 @@ void TwoFluidSolver::resolve_alpha(double dt, const FlowField& old, const Eigen:
     // U = U_rest + U_ps(alpha): the solids-pressure part (entries 6 and 7 of the form, the
     // compact p_s difference, linear in alpha_P and alpha_N) stays implicit in alpha, as in the
     // coupled system; otherwise the re-solve would treat dp_s/dalpha explicitly and ping-pong.
-    const FaceFlux& L = face_Us_[fi];
+    const LinForm& L = face_Us_[fi];
     const int P = fc.owner, N = fc.neighbour;
     const double U = L.eval(x);
     const double cP = L.coef[6], cN = L.coef[7];  // columns alpha_P, alpha_N
@@ -761,13 +737,7 @@ StepReport TwoFluidSolver::advance(double dt) {
   Eigen::VectorXd b;
   for (int it = 1; it <= num.max_nonlinear_iterations; ++it) {
     double t0 = now_s();
-    gradients(f_.p, grad_p_, 1);
-    gradients(f_.us_x, grad_usx_, 2);
-    gradients(f_.us_y, grad_usy_, 3);
-    gradients(f_.ug_x, grad_ugx_, 4);
-    gradients(f_.ug_y, grad_ugy_, 5);
-    compute_closures(f_, dt, /*update_theta=*/it == 1);
-    solids_pressure_gradient();
+    update_closures(dt, /*update_theta=*/it == 1);
     double t1 = now_s();
     times_.closures += t1 - t0;
     assemble(dt, old, T, b);

@@ -89,12 +89,33 @@ class TwoFluidSolver {
   double wall_speed() const { return scene_.operation.omega() * mesh_.radius(); }
 
  private:
+  /// A linear form sum_k coef_k x[col_k] + c over the coupled unknowns (a face flux).
+  struct LinForm {
+    int n = 0;
+    int col[12];
+    double coef[12];
+    double c = 0.0;
+    void add(int column, double value) {
+      col[n] = column;
+      coef[n] = value;
+      ++n;
+    }
+    double eval(const Eigen::VectorXd& x) const {
+      double s = c;
+      for (int k = 0; k < n; ++k) s += coef[k] * x[col[k]];
+      return s;
+    }
+  };
   struct Cell {
     double g0, dg0, p_s, c_s, p_kin, p_fr, mu, mu_kc, lam, K, theta, a_s, a_g;
   };
   /// update_theta: recompute the algebraic Theta (once per step: it is lagged by one step so that
   /// the Theta -> p_s -> velocity -> strain feedback cannot run away within the Picard iterations).
-  void compute_closures(const FlowField& f, double dt, bool update_theta = true);
+  void compute_closures(double dt, bool update_theta);
+  /// Gradients of the current field, closures, then the solids-pressure gradient.
+  void update_closures(double dt, bool update_theta);
+  /// The wall model at a wall face for the current field; slip = solids slip along the tangent.
+  WallResponse wall_response(const Face& fc, double& slip) const;
   void assemble(double dt, const FlowField& old, std::vector<Eigen::Triplet<double>>& T,
                 Eigen::VectorXd& b);
   void solve_theta_transport(double dt, const FlowField& old);
@@ -117,18 +138,7 @@ class TwoFluidSolver {
   Eigen::SparseLU<Eigen::SparseMatrix<double>, Eigen::AMDOrdering<int>> lu_;
   bool pattern_ready_ = false;
   PhaseTimes times_;
-  struct FaceFlux {
-    int n = 0;
-    int col[12];
-    double coef[12];
-    double c = 0.0;
-    double eval(const Eigen::VectorXd& x) const {
-      double s = c;
-      for (int k = 0; k < n; ++k) s += coef[k] * x[col[k]];
-      return s;
-    }
-  };
-  std::vector<FaceFlux> face_Us_;  ///< solids face velocity flux forms of the last assembly
+  std::vector<LinForm> face_Us_;  ///< solids face velocity flux forms of the last assembly
 };
 
 }  // namespace drumcal
