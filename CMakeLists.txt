@@ -33,11 +33,26 @@ find_package(tomlplusplus 3.3 REQUIRED)
 find_package(CLI11 2.1 REQUIRED)
 find_package(nlohmann_json 3.11 REQUIRED)
 find_package(Threads REQUIRED)
+# SuiteSparse KLU (libsuitesparse-dev, already a dependency of libceres-dev): the sparse LU of the
+# solver's segregated systems. Debian 12 ships no CMake config for SuiteSparse 5, so find it here.
+find_path(KLU_INCLUDE_DIR klu.h PATH_SUFFIXES suitesparse REQUIRED)
+find_library(KLU_LIBRARY klu REQUIRED)
+find_library(BTF_LIBRARY btf REQUIRED)
+find_library(AMD_LIBRARY amd REQUIRED)
+find_library(COLAMD_LIBRARY colamd REQUIRED)
+find_library(SUITESPARSECONFIG_LIBRARY suitesparseconfig REQUIRED)
+add_library(drumcal_klu INTERFACE)
+target_include_directories(drumcal_klu SYSTEM INTERFACE ${KLU_INCLUDE_DIR})
+target_link_libraries(drumcal_klu INTERFACE ${KLU_LIBRARY} ${BTF_LIBRARY} ${AMD_LIBRARY}
+                      ${COLAMD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
 
 add_subdirectory(solver)
 add_subdirectory(inverse)
 add_subdirectory(uq)
 add_subdirectory(app)
+if(DRUMCAL_FUZZ)
+  add_subdirectory(fuzz)
+endif()
 
 if(DRUMCAL_BUILD_TESTS)
   enable_testing()

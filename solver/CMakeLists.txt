@@ -6,6 +6,6 @@ add_library(drumcal::solver ALIAS drumcal_solver)
 target_include_directories(drumcal_solver PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(drumcal_solver
   PUBLIC Eigen3::Eigen Threads::Threads
-  PRIVATE SUNDIALS::kinsol_shared SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared
+  PRIVATE drumcal_klu SUNDIALS::kinsol_shared SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared
           SUNDIALS::sunlinsolspgmr_shared tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)
 drumcal_set_warnings(drumcal_solver)

@@ -32,6 +32,12 @@ ValueSlope g0_ogawa_regularised(double alpha, double alpha_max, double ratio) {
 
 double theta_floored(double theta, double theta_min) { return std::max(theta, theta_min); }
 
+ValueSlope plastic_pressure(double alpha, double p_pl, double alpha_pl, double alpha_max, double n) {
+  if (!(alpha > alpha_pl) || p_pl <= 0.0) return {0.0, 0.0};
+  const double x = (alpha - alpha_pl) / (alpha_max - alpha_pl);
+  return {p_pl * std::pow(x, n), p_pl * n * std::pow(x, n - 1.0) / (alpha_max - alpha_pl)};
+}
+
 double solids_pressure(double alpha, double rho, double e, double g0, double theta) {
   return alpha * rho * theta + 2.0 * alpha * alpha * rho * g0 * theta * (1.0 + e);
 }

@@ -8,15 +8,72 @@
 #include <limits>
 #include <sstream>
 
+#include <Eigen/KLUSupport>
+
 #include "boundary/wall_normal_stress.hpp"
 #include "closures/ktgf.hpp"
 
 namespace drumcal {
+
+/// The factorisations of the segregated systems, kept across steps: their sparsity patterns are
+/// fixed (every face adds all its entries, zero or not), so the symbolic analysis runs once.
+/// SuiteSparse KLU (AMD + block triangular form, built for small, very sparse unsymmetric
+/// matrices) factorises these systems 4-6 times faster than Eigen's SparseLU (measured: 1262
+/// unknowns 1.0 ms vs 6.8 ms); the pressure Laplacian is symmetric positive: SimplicialLDLT.
+namespace {
+/// Assembles a sparse matrix whose pattern and order of contributions are the same at every call:
+/// the first call builds it from triplets and records where each contribution lands, later calls
+/// add straight into the stored values (no triplet sort; the assembly was a third of the step).
+class FixedPatternAssembler {
+ public:
+  void begin(int rows, int cols) {
+    if (!ready_) {
+      T_.clear();
+      M_.resize(rows, cols);
+    } else {
+      std::fill(M_.valuePtr(), M_.valuePtr() + M_.nonZeros(), 0.0);
+      next_ = 0;
+    }
+  }
+  void add(int r, int c, double v) {
+    if (!ready_) T_.emplace_back(r, c, v);
+    else M_.valuePtr()[pos_[next_++]] += v;
+  }
+  /// The assembled matrix; false if the contributions did not follow the recorded pattern.
+  bool finish() {
+    if (!ready_) {
+      M_.setFromTriplets(T_.begin(), T_.end());
+      M_.makeCompressed();
+      pos_.resize(T_.size());
+      for (size_t k = 0; k < T_.size(); ++k)
+        pos_[k] = &M_.coeffRef(T_[k].row(), T_[k].col()) - M_.valuePtr();
+      T_.clear();
+      T_.shrink_to_fit();
+      ready_ = true;
+      return true;
+    }
+    return next_ == pos_.size();
+  }
+  const Eigen::SparseMatrix<double>& matrix() const { return M_; }
+
+ private:
+  bool ready_ = false;
+  size_t next_ = 0;
+  std::vector<Eigen::Triplet<double>> T_;
+  std::vector<std::ptrdiff_t> pos_;
+  Eigen::SparseMatrix<double> M_;
+};
+}  // namespace
+
+struct TwoFluidSolver::LinearSolvers {
+  FixedPatternAssembler mom_asm[2], alpha_asm, p_asm;
+  Eigen::KLU<Eigen::SparseMatrix<double>> mom[2], alpha;
+  bool mom_ready[2] = {false, false}, alpha_ready = false, p_ready = false;
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> p;
+};
+
 namespace {
 
-constexpr int kNv = 6;  // unknowns per cell in the coupled system
-enum Var { kAlpha = 0, kUsx = 1, kUsy = 2, kUgx = 3, kUgy = 4, kP = 5 };
-inline int idx(int c, int v) { return kNv * c + v; }
 
 double now_s() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -90,8 +147,11 @@ FaceValue solids_pressure_face(double pP, double pN, double cP, double cN, doubl
 TwoFluidSolver::TwoFluidSolver(const Scene& scene)
     : TwoFluidSolver(scene, DrumMesh::build(scene.drum.radius(), scene.numerics.cell_size_m)) {}
 
+TwoFluidSolver::~TwoFluidSolver() = default;
+TwoFluidSolver::TwoFluidSolver(TwoFluidSolver&&) noexcept = default;
+
 TwoFluidSolver::TwoFluidSolver(const Scene& scene, DrumMesh mesh)
-    : scene_(scene), mesh_(std::move(mesh)) {
+    : scene_(scene), mesh_(std::move(mesh)), ls_(std::make_unique<LinearSolvers>()) {
   friction_ = make_frictional_viscosity(scene_.models.friction.model,
                                         {scene_.particles.alpha_max, scene_.models.friction,
                                          scene_.numerics.regularisation});
@@ -105,6 +165,18 @@ TwoFluidSolver::TwoFluidSolver(const Scene& scene, DrumMesh mesh)
   cell_.resize(n);
   for (auto* g : {&grad_p_, &grad_ps_, &grad_usx_, &grad_usy_, &grad_ugx_, &grad_ugy_})
     g->assign(n, Eigen::Vector2d::Zero());
+  phi_s_.assign(mesh_.num_faces(), 0.0);
+  phi_g_.assign(mesh_.num_faces(), 0.0);
+  alpha_face_.assign(mesh_.num_faces(), 0.0);
+  recon_.resize(n);
+  for (int c = 0; c < n; ++c) {
+    Eigen::Matrix2d M = Eigen::Matrix2d::Zero();
+    for (int fi : mesh_.cell_faces(c)) {
+      const Face& fc = mesh_.face(fi);
+      M += fc.length * fc.normal * fc.normal.transpose();
+    }
+    recon_[c] = M.inverse();
+  }
 }
 
 Eigen::Vector2d TwoFluidSolver::wall_velocity(const Eigen::Vector2d& x) const {
@@ -163,7 +235,9 @@ void TwoFluidSolver::initialise_lithostatic_bed() {
     for (int it = 0; it < 80; ++it) {
       const double a = 0.5 * (lo + hi);
       const auto g0 = ktgf::g0_ogawa_regularised(a, P.alpha_max, reg.g0_alpha_ratio);
-      (ktgf::solids_pressure(a, rho, P.restitution, g0.value, th) < load ? lo : hi) = a;
+      const double pl = ktgf::plastic_pressure(a, reg.plastic_pressure_pa, reg.plastic_onset, P.alpha_max,
+                                               reg.plastic_exponent).value;
+      (ktgf::solids_pressure(a, rho, P.restitution, g0.value, th) + pl < load ? lo : hi) = a;
     }
     return 0.5 * (lo + hi);
   };
@@ -255,7 +329,25 @@ void TwoFluidSolver::update_closures(double dt, bool update_theta) {
   solids_pressure_gradient();
 }
 
-void TwoFluidSolver::refresh_closures() { update_closures(scene_.numerics.dt_s, true); }
+void TwoFluidSolver::refresh_closures() {
+  update_closures(scene_.numerics.dt_s, true);
+  // face fluxes consistent with the cell velocities (initial or warm-start fields)
+  for (int fi = 0; fi < mesh_.num_faces(); ++fi) {
+    const Face& fc = mesh_.face(fi);
+    const int P = fc.owner, N = fc.neighbour;
+    alpha_face_[fi] = N < 0 ? std::max(f_.alpha_s[P], 0.0)
+                            : std::max(fc.weight * f_.alpha_s[P] + (1 - fc.weight) * f_.alpha_s[N], 0.0);
+    if (N < 0) {
+      phi_s_[fi] = phi_g_[fi] = 0.0;
+      continue;
+    }
+    const double w = fc.weight;
+    phi_s_[fi] = (w * Eigen::Vector2d(f_.us_x[P], f_.us_y[P]) + (1 - w) * Eigen::Vector2d(f_.us_x[N], f_.us_y[N]))
+                     .dot(fc.normal) * fc.length;
+    phi_g_[fi] = (w * Eigen::Vector2d(f_.ug_x[P], f_.ug_y[P]) + (1 - w) * Eigen::Vector2d(f_.ug_x[N], f_.ug_y[N]))
+                     .dot(fc.normal) * fc.length;
+  }
+}
 
 void TwoFluidSolver::compute_closures(double dt, bool update_theta) {
   const FlowField& f = f_;
@@ -279,19 +371,27 @@ void TwoFluidSolver::compute_closures(double dt, bool update_theta) {
     k.K = a > 0 ? drag_->K(a, rho_g, mu_g, d, slip) : 0.0;
     double theta = ktgf::theta_floored(f.theta[c], reg.theta_min_m2s2);
     if (algebraic && update_theta) {
-      // Dilute cells (alpha_s below numerics.regularisation.alpha_momentum_floor) carry no
-      // fluctuation energy: there the local balance degenerates (Theta ~ 1/alpha^2 under
-      // compression), as MFiX also cuts it off below its dilute threshold.
-      const double th_eq = a > reg.alpha_momentum_floor
+      // Dilute cells (alpha_s below numerics.regularisation.theta_dilute_alpha) carry no
+      // fluctuation energy: there the local balance degenerates (dissipation ~ alpha^2, production
+      // ~ alpha: the freeboard reached Theta ~ 1 m2/s2 and its p_s blew particles off the bed),
+      // as MFiX also cuts Theta off below its dilute threshold.
+      const double th_eq = a > reg.theta_dilute_alpha
                                ? ktgf::theta_floored(ktgf::theta_algebraic(a, rho, d, e, k.g0, k.K, DD, trD),
                                                      reg.theta_min_m2s2)
                                : reg.theta_min_m2s2;
       // Geometric under-relaxation within the Picard iterations (the fixed point is unchanged).
       theta = std::sqrt(theta * th_eq);
+      // Cap numerics.regularisation.theta_max_m2s2: spurious strain rates in the thin cells of
+      // the innermost ring, where the surface crosses them, drove the local balance to
+      // Theta ~ 1e2 m2/s2 (p_s ~ 1e5 Pa in a nearly empty cell) within 0.2 s at 5 mm.
+      theta = std::min(theta, reg.theta_max_m2s2);
     }
     k.theta = theta;
-    const double p_kin = ktgf::solids_pressure(a, rho, e, k.g0, theta);
-    const double c_kin = ktgf::dsolids_pressure_dalpha(a, rho, e, k.g0, k.dg0, theta);
+    // granular pressure: Eq. (17) plus the plastic packing regularisation (ktgf.hpp)
+    const ktgf::ValueSlope ppl = ktgf::plastic_pressure(a, reg.plastic_pressure_pa, reg.plastic_onset, amax,
+                                                        reg.plastic_exponent);
+    const double p_kin = ktgf::solids_pressure(a, rho, e, k.g0, theta) + ppl.value;
+    const double c_kin = ktgf::dsolids_pressure_dalpha(a, rho, e, k.g0, k.dg0, theta) + ppl.slope;
     const FrictionalStress fr = friction_->evaluate({a, p_kin, i2d_planar(dxx, dyy, dxy)});
     k.p_s = p_kin + fr.p_fr;
     k.c_s = c_kin + fr.dp_fr_dalpha;
@@ -324,271 +424,6 @@ void TwoFluidSolver::compute_closures(double dt, bool update_theta) {
     f_.mu_s[c] = cell_[c].mu;
     if (algebraic) f_.theta[c] = cell_[c].theta;
   }
-}
-
-void TwoFluidSolver::assemble(double dt, const FlowField& old, std::vector<Eigen::Triplet<double>>& T,
-                              Eigen::VectorXd& b) {
-  const int n = mesh_.num_cells();
-  const auto& Pp = scene_.particles;
-  const double rho = Pp.density_kgm3, rho_g = scene_.gas.density_kgm3, mu_g = scene_.gas.viscosity_pas;
-  const double floor_a = scene_.numerics.regularisation.alpha_momentum_floor;
-  T.clear();
-  b.setZero(kNv * n);
-  face_Us_.resize(mesh_.num_faces());
-  auto add = [&](int r, int c, double v) { T.emplace_back(r, c, v); };
-
-  // Current iterate as a vector (for evaluating lagged fluxes).
-  Eigen::VectorXd x(kNv * n);
-  for (int c = 0; c < n; ++c) {
-    x[idx(c, kAlpha)] = f_.alpha_s[c];
-    x[idx(c, kUsx)] = f_.us_x[c];
-    x[idx(c, kUsy)] = f_.us_y[c];
-    x[idx(c, kUgx)] = f_.ug_x[c];
-    x[idx(c, kUgy)] = f_.ug_y[c];
-    x[idx(c, kP)] = f_.p[c];
-  }
-  // p_s linearised in alpha: p_s = c_s alpha + k_s
-  auto ps_const = [&](int c) { return cell_[c].p_s - cell_[c].c_s * f_.alpha_s[c]; };
-
-  // ---- 1. Cell terms: accumulation, drag, gravity, Newton parts of alpha * grad p ----------
-  for (int c = 0; c < n; ++c) {
-    const double V = mesh_.area(c);
-    const Cell& k = cell_[c];
-    const double a = f_.alpha_s[c];
-    const int rA = idx(c, kAlpha), rSx = idx(c, kUsx), rSy = idx(c, kUsy), rGx = idx(c, kUgx),
-              rGy = idx(c, kUgy);
-    add(rA, rA, V / dt);
-    b[rA] += V / dt * old.alpha_s[c];
-    const double ms = rho * std::max(a, floor_a) * V / dt;
-    const double mg = rho_g * std::max(1.0 - a, floor_a) * V / dt;
-    add(rSx, rSx, ms);
-    b[rSx] += ms * old.us_x[c];
-    add(rSy, rSy, ms);
-    b[rSy] += ms * old.us_y[c];
-    add(rGx, rGx, mg);
-    b[rGx] += mg * old.ug_x[c];
-    add(rGy, rGy, mg);
-    b[rGy] += mg * old.ug_y[c];
-    // Drag K (u_s - u_g), Eqs. 4-5, implicit in both phases.
-    const double KV = k.K * V;
-    for (int d = 0; d < 2; ++d) {
-      const int rs = idx(c, kUsx + d), rg = idx(c, kUgx + d);
-      add(rs, rs, KV);
-      add(rs, rg, -KV);
-      add(rg, rg, KV);
-      add(rg, rs, -KV);
-    }
-    // Gravity alpha rho g (g = -g e_y) and the alpha grad p share the lagged alpha* of the
-    // inertia term: an alpha-implicit force next to an inertia floored at alpha_momentum_floor
-    // couples d(alpha) to d(u) with a gain g dt / alpha_floor in nearly empty surface cells,
-    // which made the Picard iterations run away there. (The alpha* grad p part is in the face
-    // loop; the bed's stiff response to compaction stays implicit through p_s(alpha).)
-    b[rSy] -= rho * kGravity * V * a;
-    b[rGy] -= rho_g * kGravity * V * (1.0 - a);
-  }
-
-  // Mixture continuity rows are skipped in the pinned cell 0 (see add_form_cont).
-  auto add_form = [&](int row_cell, int var, double scale, const LinForm& L) {
-    const int r = idx(row_cell, var);
-    for (int k2 = 0; k2 < L.n; ++k2) add(r, L.col[k2], scale * L.coef[k2]);
-    b[r] -= scale * L.c;
-  };
-  auto add_form_cont = [&](int row_cell, double scale, const LinForm& L) {
-    if (row_cell == 0) return;
-    add_form(row_cell, kP, scale, L);
-  };
-
-  // ---- 2. Interior faces ------------------------------------------------------------------
-  for (const Face& fc : mesh_.faces()) {
-    const int P = fc.owner, N = fc.neighbour;
-    const Eigen::Vector2d nA = fc.normal * fc.length;
-    const double w = fc.weight, A = fc.length, dist = fc.dist;
-    if (N < 0) continue;
-    const Cell &kP_ = cell_[P], &kN = cell_[N];
-    const double aP = f_.alpha_s[P], aN = f_.alpha_s[N];
-    const FaceValue psf = solids_pressure_face(kP_.p_s, kN.p_s, kP_.c_s, kN.c_s, aP, aN, w);
-    // Pressure (Gauss, linear interpolation): +alpha* p_f nA in P, - in N.
-    for (int d = 0; d < 2; ++d) {
-      add(idx(P, kUsx + d), idx(P, kP), aP * nA[d] * w);
-      add(idx(P, kUsx + d), idx(N, kP), aP * nA[d] * (1 - w));
-      add(idx(N, kUsx + d), idx(P, kP), -aN * nA[d] * w);
-      add(idx(N, kUsx + d), idx(N, kP), -aN * nA[d] * (1 - w));
-      add(idx(P, kUgx + d), idx(P, kP), (1 - aP) * nA[d] * w);
-      add(idx(P, kUgx + d), idx(N, kP), (1 - aP) * nA[d] * (1 - w));
-      add(idx(N, kUgx + d), idx(P, kP), -(1 - aN) * nA[d] * w);
-      add(idx(N, kUgx + d), idx(N, kP), -(1 - aN) * nA[d] * (1 - w));
-      // Solids pressure p_s(alpha) (Eq. 5): p_s,f nA with the face value linearised in alpha:
-      // p_s,f = hf* + sP (alpha_P - alpha_P*) + sN (alpha_N - alpha_N*).
-      add(idx(P, kUsx + d), idx(P, kAlpha), nA[d] * psf.sP);
-      add(idx(P, kUsx + d), idx(N, kAlpha), nA[d] * psf.sN);
-      b[idx(P, kUsx + d)] -= nA[d] * psf.k;
-      add(idx(N, kUsx + d), idx(P, kAlpha), -nA[d] * psf.sP);
-      add(idx(N, kUsx + d), idx(N, kAlpha), -nA[d] * psf.sN);
-      b[idx(N, kUsx + d)] += nA[d] * psf.k;
-    }
-    // Viscous stresses: implicit normal-gradient part, lagged transpose and bulk parts.
-    const double mus_f = harmonic(std::max(aP, 0.0) * kP_.mu, std::max(aN, 0.0) * kN.mu);
-    // Bulk coefficient alpha (lambda - 2/3 mu) at the face, built from the same harmonic means as
-    // mus_f so that mus_f + bulk_f = mus_f / 3 + harm(alpha lambda) >= 0 (an arithmetic mean of
-    // the bulk term next to a harmonic shear viscosity goes negative where mu jumps).
-    const double bulk_f = harmonic(std::max(aP, 0.0) * kP_.lam, std::max(aN, 0.0) * kN.lam) - 2.0 / 3.0 * mus_f;
-    const double cs = mus_f * A / dist, cg = mu_g * A / dist;
-    Eigen::Matrix2d Gs, Gg;  // face velocity gradients G_ij = d u_i / d x_j
-    Gs.row(0) = w * grad_usx_[P].transpose() + (1 - w) * grad_usx_[N].transpose();
-    Gs.row(1) = w * grad_usy_[P].transpose() + (1 - w) * grad_usy_[N].transpose();
-    Gg.row(0) = w * grad_ugx_[P].transpose() + (1 - w) * grad_ugx_[N].transpose();
-    Gg.row(1) = w * grad_ugy_[P].transpose() + (1 - w) * grad_ugy_[N].transpose();
-    // Transpose and bulk parts of Eq. 7 split in face coordinates (n, t):
-    //   normal:     (mu_f + bulk_f) du_n/dn  -> implicit, coefficient mu_f/3 + alpha lambda >= 0
-    //               + bulk_f du_t/dt          -> lagged
-    //   tangential: mu_f du_n/dt              -> lagged
-    // Lagging the whole transpose/bulk part (plain deferred correction) made the frictional bed
-    // (mu_fr ~ 1e2 Pa s, strongly variable) unstable; only the tangential derivatives are lagged.
-    const Eigen::Vector2d tf(-fc.normal.y(), fc.normal.x());
-    const double cn = (mus_f + bulk_f) * A / dist;  // implicit normal-gradient coefficient
-    const Eigen::Vector2d ts = (bulk_f * tf.dot(Gs * tf)) * nA + (mus_f * fc.normal.dot(Gs * tf)) * A * tf;
-    const Eigen::Vector2d tg = mu_g * Gg.transpose() * fc.normal * A - 2.0 / 3.0 * mu_g * Gg.trace() * nA;
-    for (int d = 0; d < 2; ++d) {
-      const int sP = idx(P, kUsx + d), sN = idx(N, kUsx + d), gP = idx(P, kUgx + d), gN = idx(N, kUgx + d);
-      add(sP, sP, cs);
-      add(sP, sN, -cs);
-      add(sN, sN, cs);
-      add(sN, sP, -cs);
-      add(gP, gP, cg);
-      add(gP, gN, -cg);
-      add(gN, gN, cg);
-      add(gN, gP, -cg);
-      b[sP] += ts[d];
-      b[sN] -= ts[d];
-      for (int e = 0; e < 2; ++e) {
-        const double c2 = cn * fc.normal[d] * fc.normal[e];
-        const int eP = idx(P, kUsx + e), eN = idx(N, kUsx + e);
-        add(sP, eP, c2);
-        add(sP, eN, -c2);
-        add(sN, eN, c2);
-        add(sN, eP, -c2);
-      }
-      b[gP] += tg[d];
-      b[gN] -= tg[d];
-    }
-    // Momentum interpolation (Rhie-Chow) coefficients from the local 2x2 momentum "diagonal"
-    // [a_s + K, -K; -K, a_g + K] (inertia + viscous, per unit volume), whose inverse gives each
-    // phase's velocity response to grad p and grad p_s including the drag coupling.
-    const double af = w * aP + (1 - w) * aN;
-    const double Kf = w * kP_.K + (1 - w) * kN.K;
-    const double as = w * kP_.a_s + (1 - w) * kN.a_s, ag = w * kP_.a_g + (1 - w) * kN.a_g;
-    const double det = as * ag + Kf * (as + ag);
-    const double Dsp = ((ag + Kf) * af + Kf * (1 - af)) / det, Dsps = (ag + Kf) / det;
-    const double Dgp = (Kf * af + (as + Kf) * (1 - af)) / det, Dgps = Kf / det;
-    const double gp_n = (w * grad_p_[P] + (1 - w) * grad_p_[N]).dot(fc.normal);
-    const double gps_n = (w * grad_ps_[P] + (1 - w) * grad_ps_[N]).dot(fc.normal);
-    auto velocity_flux = [&](int ux, double Dp, double Dps) {
-      LinForm L;
-      L.add(idx(P, ux), w * nA.x());
-      L.add(idx(P, ux + 1), w * nA.y());
-      L.add(idx(N, ux), (1 - w) * nA.x());
-      L.add(idx(N, ux + 1), (1 - w) * nA.y());
-      L.add(idx(P, kP), A * Dp / dist);
-      L.add(idx(N, kP), -A * Dp / dist);
-      L.c += A * Dp * gp_n;
-      L.add(idx(P, kAlpha), A * Dps * kP_.c_s / dist);
-      L.add(idx(N, kAlpha), -A * Dps * kN.c_s / dist);
-      L.c += A * Dps / dist * (ps_const(P) - ps_const(N)) + A * Dps * gps_n;
-      return L;
-    };
-    const LinForm Us = velocity_flux(kUsx, Dsp, Dsps);
-    face_Us_[&fc - &mesh_.faces()[0]] = Us;
-    const LinForm Ug = velocity_flux(kUgx, Dgp, Dgps);
-    const double Us0 = Us.eval(x), Ug0 = Ug.eval(x);
-    const int upS = Us0 >= 0 ? P : N, upG = Ug0 >= 0 ? P : N;
-    const double aS = f_.alpha_s[upS], aGu = f_.alpha_s[upG];
-    // Solids: F_s = a_up* U + U* a_up - a_up* U*   (Newton-linearised product)
-    LinForm Fs = Us;
-    for (int k2 = 0; k2 < Fs.n; ++k2) Fs.coef[k2] *= aS;
-    Fs.c = aS * Us.c;
-    Fs.add(idx(P, kAlpha), upS == P ? Us0 : 0.0);
-    Fs.add(idx(N, kAlpha), upS == N ? Us0 : 0.0);
-    Fs.c -= aS * Us0;
-    // Gas: F_g = (1-a*)U + U*(1-a) - (1-a*)U* = (1-a*) U - U* a + U* a*
-    LinForm Fg;
-    Fg.n = 0;
-    for (int k2 = 0; k2 < Ug.n; ++k2) Fg.add(Ug.col[k2], (1 - aGu) * Ug.coef[k2]);
-    Fg.c = (1 - aGu) * Ug.c + Ug0 * aGu;
-    // the "- U* a" term (fixed pattern: both alphas listed)
-    LinForm Fg2;
-    Fg2.add(idx(P, kAlpha), upG == P ? -Ug0 : 0.0);
-    Fg2.add(idx(N, kAlpha), upG == N ? -Ug0 : 0.0);
-    add_form(P, kAlpha, 1.0, Fs);
-    add_form(N, kAlpha, -1.0, Fs);
-    add_form_cont(P, 1.0, Fs);
-    add_form_cont(N, -1.0, Fs);
-    add_form_cont(P, 1.0, Fg);
-    add_form_cont(N, -1.0, Fg);
-    add_form_cont(P, 1.0, Fg2);
-    add_form_cont(N, -1.0, Fg2);
-    // Momentum convection, non-conservative first-order upwind with the lagged mass flux:
-    // inflow into a cell adds m (u_cell - u_upwind).
-    const double msf = rho * aS * Us0, mgf = rho_g * (1 - aGu) * Ug0;
-    for (int d = 0; d < 2; ++d) {
-      const int sP = idx(P, kUsx + d), sN = idx(N, kUsx + d), gP = idx(P, kUgx + d), gN = idx(N, kUgx + d);
-      const double inN = std::max(msf, 0.0), inP = std::max(-msf, 0.0);
-      add(sN, sN, inN);
-      add(sN, sP, -inN);
-      add(sP, sP, inP);
-      add(sP, sN, -inP);
-      const double ginN = std::max(mgf, 0.0), ginP = std::max(-mgf, 0.0);
-      add(gN, gN, ginN);
-      add(gN, gP, -ginN);
-      add(gP, gP, ginP);
-      add(gP, gN, -ginP);
-    }
-  }
-
-  // ---- 3. Wall faces ---------------------------------------------------------------------
-  for (int fi : mesh_.wall_faces()) {
-    const Face& fc = mesh_.face(fi);
-    const int P = fc.owner;
-    const Cell& k = cell_[P];
-    const double a = f_.alpha_s[P], A = fc.length;
-    const Eigen::Vector2d nrm = fc.normal, nA = nrm * A, r = fc.centre - mesh_.centroid(P);
-    const Eigen::Vector2d uw = wall_velocity(fc.centre);
-    const Eigen::Vector2d t(-nrm.y(), nrm.x());
-    // Pressure and solids pressure at the wall: extrapolated with the lagged gradient.
-    const double ps_extra = grad_ps_[P].dot(r), p_extra = grad_p_[P].dot(r);
-    for (int d = 0; d < 2; ++d) {
-      add(idx(P, kUsx + d), idx(P, kP), a * nA[d]);
-      b[idx(P, kUsx + d)] -= a * nA[d] * p_extra;
-      add(idx(P, kUgx + d), idx(P, kP), (1 - a) * nA[d]);
-      b[idx(P, kUgx + d)] -= (1 - a) * nA[d] * p_extra;
-      add(idx(P, kUsx + d), idx(P, kAlpha), nA[d] * k.c_s);
-      b[idx(P, kUsx + d)] -= nA[d] * (ps_const(P) + ps_extra);
-    }
-    // Gas: no-slip on the moving wall.
-    const double cg = mu_g * A / fc.dist;
-    for (int d = 0; d < 2; ++d) {
-      add(idx(P, kUgx + d), idx(P, kUgx + d), cg);
-      b[idx(P, kUgx + d)] += cg * uw[d];
-    }
-    // Solids: the wall model (no-slip, free-slip, Johnson-Jackson Eq. 26).
-    const double amu = std::max(a, 0.0) * k.mu;
-    const double cs = amu * A / fc.dist;
-    double slip0 = 0.0;
-    const WallResponse wr = wall_response(fc, slip0);
-    for (int i = 0; i < 2; ++i) {
-      for (int j = 0; j < 2; ++j) {
-        double coef;
-        if (wr.no_slip) coef = (i == j) ? cs : 0.0;
-        // normal component: u.n -> 0 through the normal viscous stress; tangential: tau(slip)
-        else coef = cs * nrm[i] * nrm[j] - wr.dtau_dslip * A * t[i] * t[j];
-        add(idx(P, kUsx + i), idx(P, kUsx + j), coef);
-      }
-      if (wr.no_slip) b[idx(P, kUsx + i)] += cs * uw[i];
-      else b[idx(P, kUsx + i)] += (wr.tau - wr.dtau_dslip * (slip0 + uw.dot(t))) * A * t[i];
-    }
-  }
-  // Pressure pin in cell 0.
-  add(idx(0, kP), idx(0, kP), 1.0);
-  b[idx(0, kP)] = 0.0;
 }
 
 void TwoFluidSolver::solve_theta_transport(double dt, const FlowField& old) {
@@ -656,54 +491,6 @@ void TwoFluidSolver::solve_theta_transport(double dt, const FlowField& old) {
   for (int c = 0; c < n; ++c) f_.theta[c] = std::max(th[c], reg.theta_min_m2s2);
 }
 
-void TwoFluidSolver::resolve_alpha(double dt, const FlowField& old, const Eigen::VectorXd& x) {
-  // The coupled solve linearises alpha_up * U (Newton), which is not positivity preserving.
-  // Re-solve the solids continuity alone with the new face velocity fluxes U (evaluated from
-  // the coupled solution, which carries the implicit solids-pressure response) and implicit
-  // first-order upwind alpha: an M-matrix whose columns sum to V/dt, so alpha >= 0 and the solids
-  // volume is conserved to round-off. At convergence it agrees with the coupled solution.
-  const int n = mesh_.num_cells();
-  std::vector<Eigen::Triplet<double>> T;
-  T.reserve(5 * n);
-  Eigen::VectorXd rhs(n);
-  for (int c = 0; c < n; ++c) {
-    T.emplace_back(c, c, mesh_.area(c) / dt);
-    rhs[c] = mesh_.area(c) / dt * old.alpha_s[c];
-  }
-  for (int fi = 0; fi < mesh_.num_faces(); ++fi) {
-    const Face& fc = mesh_.face(fi);
-    if (fc.neighbour < 0) continue;
-    // U = U_rest + U_ps(alpha): the solids-pressure part (entries 6 and 7 of the form, the
-    // compact p_s difference, linear in alpha_P and alpha_N) stays implicit in alpha, as in the
-    // coupled system; otherwise the re-solve would treat dp_s/dalpha explicitly and ping-pong.
-    const LinForm& L = face_Us_[fi];
-    const int P = fc.owner, N = fc.neighbour;
-    const double U = L.eval(x);
-    const double cP = L.coef[6], cN = L.coef[7];  // columns alpha_P, alpha_N
-    const double U_rest = U - cP * x[idx(P, kAlpha)] - cN * x[idx(N, kAlpha)];
-    const int up = U >= 0 ? P : N;
-    const double a_up = std::max(x[idx(up, kAlpha)], 0.0);
-    // advective part: implicit upwind alpha with the lagged U_rest
-    if (U_rest >= 0) {
-      T.emplace_back(P, P, U_rest);
-      T.emplace_back(N, P, -U_rest);
-    } else {
-      T.emplace_back(N, N, -U_rest);
-      T.emplace_back(P, N, U_rest);
-    }
-    // solids-pressure part: a_up* (cP alpha_P + cN alpha_N), cP >= 0 >= cN (a diffusion of alpha)
-    T.emplace_back(P, P, a_up * cP);
-    T.emplace_back(P, N, a_up * cN);
-    T.emplace_back(N, P, -a_up * cP);
-    T.emplace_back(N, N, -a_up * cN);
-  }
-  Eigen::SparseMatrix<double> M(n, n);
-  M.setFromTriplets(T.begin(), T.end());
-  Eigen::SparseLU<Eigen::SparseMatrix<double>> lu(M);
-  const Eigen::VectorXd a = lu.solve(rhs);
-  for (int c = 0; c < n; ++c) f_.alpha_s[c] = a[c];
-}
-
 std::string TwoFluidSolver::check_field(const FlowField& f) const {
   const double amax = scene_.particles.alpha_max;
   char buf[256];
@@ -727,101 +514,455 @@ std::string TwoFluidSolver::check_field(const FlowField& f) const {
   return "";
 }
 
+std::vector<Eigen::Vector2d> TwoFluidSolver::reconstruct(const std::vector<double>& v) const {
+  // fvc::reconstruct: u_P = (sum_f n n^T A_f)^-1 sum_f n A_f v_f over all faces of the cell (the
+  // owner-to-neighbour normal and value flip together for the neighbour, so n v is the same).
+  const int n = mesh_.num_cells();
+  std::vector<Eigen::Vector2d> out(n, Eigen::Vector2d::Zero());
+  for (int c = 0; c < n; ++c) {
+    Eigen::Vector2d s = Eigen::Vector2d::Zero();
+    for (int fi : mesh_.cell_faces(c)) {
+      const Face& fc = mesh_.face(fi);
+      s += fc.normal * (fc.length * v[fi]);
+    }
+    out[c] = recon_[c] * s;
+  }
+  return out;
+}
+
+void TwoFluidSolver::face_forces(bool solids, std::vector<double>& F) const {
+  // Per unit volume, along the owner-to-neighbour normal:
+  //   solids: -alpha_f dp/dn - dp_s/dn + alpha_f rho_s g.n      (Eq. 5)
+  //   gas:    -(1 - alpha_f) dp/dn + (1 - alpha_f) rho_g g.n     (Eq. 4)
+  const double rho = solids ? scene_.particles.density_kgm3 : scene_.gas.density_kgm3;
+  F.assign(mesh_.num_faces(), 0.0);
+  for (int fi = 0; fi < mesh_.num_faces(); ++fi) {
+    const Face& fc = mesh_.face(fi);
+    const int P = fc.owner, N = fc.neighbour;
+    if (N < 0) continue;
+    const double a = solids ? alpha_face_[fi] : 1.0 - alpha_face_[fi];
+    const double gn = -kGravity * fc.normal.y();
+    double v = -a * (f_.p[N] - f_.p[P]) / fc.dist + a * rho * gn;
+    if (solids) v -= (cell_[N].p_s - cell_[P].p_s) / fc.dist;
+    F[fi] = v;
+  }
+}
+
+void TwoFluidSolver::predict_momentum(bool solids, double dt, const FlowField& old,
+                                      std::vector<Eigen::Vector2d>& HbyA, std::vector<double>& Adiag) {
+  const double t0 = now_s();
+  const int n = mesh_.num_cells();
+  const auto& reg = scene_.numerics.regularisation;
+  const double rho = solids ? scene_.particles.density_kgm3 : scene_.gas.density_kgm3;
+  const double mu_g = scene_.gas.viscosity_pas;
+  Eigen::VectorXd& ux = solids ? f_.us_x : f_.ug_x;
+  Eigen::VectorXd& uy = solids ? f_.us_y : f_.ug_y;
+  const Eigen::VectorXd& ox = solids ? old.us_x : old.ug_x;
+  const Eigen::VectorXd& oy = solids ? old.us_y : old.ug_y;
+  const Eigen::VectorXd& vx = solids ? f_.ug_x : f_.us_x;  // drag partner (lagged)
+  const Eigen::VectorXd& vy = solids ? f_.ug_y : f_.us_y;
+  const std::vector<double>& phi = solids ? phi_s_ : phi_g_;
+  const std::vector<Eigen::Vector2d>& gx = solids ? grad_usx_ : grad_ugx_;
+  const std::vector<Eigen::Vector2d>& gy = solids ? grad_usy_ : grad_ugy_;
+  auto frac = [&](int c) { return solids ? std::max(f_.alpha_s[c], 0.0) : 1.0 - std::max(f_.alpha_s[c], 0.0); };
+
+  // Face forces enter the cells as reconstructed face VELOCITY increments rAU_f F_f (as in
+  // OpenFOAM's twoPhaseEulerFoam), not as reconstructed forces: a nearly empty surface cell
+  // would otherwise receive half the bed's solids-pressure jump per unit volume with its
+  // vanishing inertia and be shot out of the bed. Here rAU_f = 1 / interp(Ap), Ap = inertia +
+  // drag per unit volume (the viscous part of the diagonal is not known before assembly).
+  std::vector<double> F, vf(mesh_.num_faces(), 0.0), Ap(n);
+  face_forces(solids, F);
+  for (int c = 0; c < n; ++c)
+    Ap[c] = rho * std::max(frac(c), reg.alpha_momentum_floor) / dt + cell_[c].K;
+  for (int fi = 0; fi < mesh_.num_faces(); ++fi) {
+    const Face& fc = mesh_.face(fi);
+    if (fc.neighbour < 0) continue;
+    vf[fi] = F[fi] / (fc.weight * Ap[fc.owner] + (1 - fc.weight) * Ap[fc.neighbour]);
+  }
+  const std::vector<Eigen::Vector2d> R = reconstruct(vf);
+
+  FixedPatternAssembler& as = ls_->mom_asm[solids ? 0 : 1];
+  as.begin(2 * n, 2 * n);
+  Eigen::VectorXd b = Eigen::VectorXd::Zero(2 * n);
+  auto add = [&](int r, int c, double v) { as.add(r, c, v); };
+  for (int c = 0; c < n; ++c) {
+    const double V = mesh_.area(c);
+    const double m = rho * std::max(frac(c), reg.alpha_momentum_floor) * V / dt;
+    const double KV = cell_[c].K * V;
+    for (int d = 0; d < 2; ++d) {
+      add(2 * c + d, 2 * c + d, m + KV);
+      b[2 * c + d] += m * (d == 0 ? ox[c] : oy[c]) + KV * (d == 0 ? vx[c] : vy[c]) + V * Ap[c] * R[c][d];
+    }
+  }
+  for (int fi = 0; fi < mesh_.num_faces(); ++fi) {
+    const Face& fc = mesh_.face(fi);
+    const int P = fc.owner, N = fc.neighbour;
+    if (N < 0) continue;
+    const double w = fc.weight, A = fc.length, dist = fc.dist;
+    const Eigen::Vector2d nA = fc.normal * A;
+    Eigen::Matrix2d G;  // face velocity gradient G_ij = d u_i / d x_j (lagged)
+    G.row(0) = w * gx[P].transpose() + (1 - w) * gx[N].transpose();
+    G.row(1) = w * gy[P].transpose() + (1 - w) * gy[N].transpose();
+    double mu_f, cn;  // shear coefficient and the extra implicit normal-normal coefficient
+    Eigen::Vector2d lag;
+    if (solids) {
+      const double aP = std::max(f_.alpha_s[P], 0.0), aN = std::max(f_.alpha_s[N], 0.0);
+      mu_f = harmonic(aP * cell_[P].mu, aN * cell_[N].mu);
+      // Bulk coefficient alpha (lambda - 2/3 mu) from the same harmonic means as mu_f so that
+      // mu_f + bulk_f = mu_f / 3 + harm(alpha lambda) >= 0. Transpose and bulk parts of Eq. 7 in
+      // face coordinates (n, t): normal (mu_f + bulk_f) du_n/dn implicit; bulk_f du_t/dt and
+      // mu_f du_n/dt lagged.
+      const double bulk_f = harmonic(aP * cell_[P].lam, aN * cell_[N].lam) - 2.0 / 3.0 * mu_f;
+      cn = (mu_f + bulk_f) * A / dist;
+      const Eigen::Vector2d tf(-fc.normal.y(), fc.normal.x());
+      lag = (bulk_f * tf.dot(G * tf)) * nA + (mu_f * fc.normal.dot(G * tf)) * A * tf;
+    } else {
+      const double ag = 1.0 - std::max(alpha_face_[fi], 0.0);
+      mu_f = ag * mu_g;
+      cn = 0.0;
+      lag = mu_f * (G.transpose() * fc.normal * A) - 2.0 / 3.0 * mu_f * G.trace() * nA;
+    }
+    const double cs = mu_f * A / dist;
+    for (int d = 0; d < 2; ++d) {
+      const int rP = 2 * P + d, rN = 2 * N + d;
+      add(rP, rP, cs);
+      add(rP, rN, -cs);
+      add(rN, rN, cs);
+      add(rN, rP, -cs);
+      b[rP] += lag[d];
+      b[rN] -= lag[d];
+      for (int e = 0; e < 2 && solids; ++e) {  // (all entries, zero or not: fixed pattern)
+        const double c2 = cn * fc.normal[d] * fc.normal[e];
+        add(rP, 2 * P + e, c2);
+        add(rP, 2 * N + e, -c2);
+        add(rN, 2 * N + e, c2);
+        add(rN, 2 * P + e, -c2);
+      }
+    }
+    // Convection, non-conservative first-order upwind with the lagged mass flux: the inflow into
+    // a cell adds m_in (u_cell - u_upwind).
+    const int up = phi[fi] >= 0 ? P : N;
+    const double mf = rho * frac(up) * phi[fi];
+    const double inN = std::max(mf, 0.0), inP = std::max(-mf, 0.0);
+    for (int d = 0; d < 2; ++d) {
+      add(2 * N + d, 2 * N + d, inN);
+      add(2 * N + d, 2 * P + d, -inN);
+      add(2 * P + d, 2 * P + d, inP);
+      add(2 * P + d, 2 * N + d, -inP);
+    }
+  }
+  for (int fi : mesh_.wall_faces()) {
+    const Face& fc = mesh_.face(fi);
+    const int P = fc.owner;
+    const double A = fc.length;
+    const Eigen::Vector2d nrm = fc.normal, t(-nrm.y(), nrm.x());
+    const Eigen::Vector2d uw = wall_velocity(fc.centre);
+    if (!solids) {
+      // gas: no-slip on the moving wall
+      const double cg = (1.0 - std::max(f_.alpha_s[P], 0.0)) * mu_g * A / fc.dist;
+      for (int d = 0; d < 2; ++d) {
+        add(2 * P + d, 2 * P + d, cg);
+        b[2 * P + d] += cg * uw[d];
+      }
+      continue;
+    }
+    const double cs = std::max(f_.alpha_s[P], 0.0) * cell_[P].mu * A / fc.dist;
+    double slip0 = 0.0;
+    const WallResponse wr = wall_response(fc, slip0);
+    for (int i = 0; i < 2; ++i) {
+      for (int j = 0; j < 2; ++j) {
+        double coef;
+        if (wr.no_slip) coef = (i == j) ? cs : 0.0;
+        // normal component u.n -> 0 through the normal viscous stress; tangential: tau(slip)
+        // linearised, tau ~ tau* + dtau/dslip (slip - slip*), dtau/dslip <= 0
+        else coef = cs * nrm[i] * nrm[j] - wr.dtau_dslip * A * t[i] * t[j];
+        add(2 * P + i, 2 * P + j, coef);
+      }
+      if (wr.no_slip) b[2 * P + i] += cs * uw[i];
+      else b[2 * P + i] += (wr.tau - wr.dtau_dslip * (slip0 + uw.dot(t))) * A * t[i];
+    }
+  }
+  const bool same_pattern = as.finish();
+  const Eigen::SparseMatrix<double>& M = as.matrix();
+  const double t1 = now_s();
+  times_.assembly += t1 - t0;
+  auto& lu = ls_->mom[solids ? 0 : 1];
+  if (!ls_->mom_ready[solids ? 0 : 1]) {
+    lu.analyzePattern(M);
+    ls_->mom_ready[solids ? 0 : 1] = true;
+  }
+  if (same_pattern) lu.factorize(M);
+  const double t2 = now_s();
+  times_.factorisation += t2 - t1;
+  if (!same_pattern || lu.info() != Eigen::Success) {
+    HbyA.clear();
+    return;
+  }
+  const Eigen::VectorXd u = lu.solve(b);
+  times_.solve += now_s() - t2;
+  HbyA.resize(n);
+  Adiag.resize(n);
+  for (int c = 0; c < n; ++c) {
+    ux[c] = u[2 * c];
+    uy[c] = u[2 * c + 1];
+    Adiag[c] = 0.5 * (M.coeff(2 * c, 2 * c) + M.coeff(2 * c + 1, 2 * c + 1)) / mesh_.area(c);
+    HbyA[c] = Eigen::Vector2d(u[2 * c], u[2 * c + 1]) - R[c] * (Ap[c] / Adiag[c]);
+  }
+  times_.momentum += now_s() - t0;
+}
+
+void TwoFluidSolver::solve_pressure(const std::vector<double>& phi0_s, const std::vector<double>& phi0_g,
+                                    const std::vector<double>& rAUf_s, const std::vector<double>& rAUf_g) {
+  const double t0 = now_s();
+  const int n = mesh_.num_cells();
+  FixedPatternAssembler& as = ls_->p_asm;
+  as.begin(n, n);
+  auto add = [&](int r, int c, double v) { as.add(r, c, v); };
+  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(n);
+  double Lsum = 0.0;
+  for (int fi = 0; fi < mesh_.num_faces(); ++fi) {
+    const Face& fc = mesh_.face(fi);
+    const int P = fc.owner, N = fc.neighbour;
+    if (N < 0) continue;
+    const double a_s = alpha_face_[fi], a_g = 1.0 - a_s;
+    const double L = (a_s * a_s * rAUf_s[fi] + a_g * a_g * rAUf_g[fi]) * fc.length / fc.dist;
+    const double q = a_s * phi0_s[fi] + a_g * phi0_g[fi];
+    add(P, P, L);
+    add(P, N, -L);
+    add(N, N, L);
+    add(N, P, -L);
+    rhs[P] -= q;
+    rhs[N] += q;
+    if (P == 0 || N == 0) Lsum += L;
+  }
+  // Pin: the rows sum to zero and so does the right-hand side (every face flux appears with
+  // both signs), so adding Lsum p_0 to row 0 gives p_0 = 0 exactly and keeps the matrix SPD.
+  add(0, 0, Lsum > 0 ? Lsum : 1.0);
+  as.finish();  // (fixed pattern by construction)
+  const Eigen::SparseMatrix<double>& M = as.matrix();
+  const double t1 = now_s();
+  times_.assembly += t1 - t0;
+  auto& ldlt = ls_->p;
+  if (!ls_->p_ready) {
+    ldlt.analyzePattern(M);
+    ls_->p_ready = true;
+  }
+  ldlt.factorize(M);
+  const double t2 = now_s();
+  times_.factorisation += t2 - t1;
+  f_.p = ldlt.solve(rhs);
+  times_.solve += now_s() - t2;
+  for (int fi = 0; fi < mesh_.num_faces(); ++fi) {
+    const Face& fc = mesh_.face(fi);
+    const int P = fc.owner, N = fc.neighbour;
+    if (N < 0) {
+      phi_s_[fi] = phi_g_[fi] = 0.0;
+      continue;
+    }
+    const double dpdn = (f_.p[N] - f_.p[P]) / fc.dist * fc.length;
+    phi_s_[fi] = phi0_s[fi] - rAUf_s[fi] * alpha_face_[fi] * dpdn;
+    phi_g_[fi] = phi0_g[fi] - rAUf_g[fi] * (1.0 - alpha_face_[fi]) * dpdn;
+  }
+  times_.pressure += now_s() - t0;
+}
+
+bool TwoFluidSolver::solve_alpha(double dt, const FlowField& old, const std::vector<double>& rAUf_s) {
+  // Solids continuity (Eq. 2) with the solids pressure implicit: phi_s already carries
+  // -rAU_f dp_s/dn at the current alpha; p_s^new = p_s + c_s (alpha^new - alpha) adds
+  // -D_f (alpha_N - alpha_P)^new + D_f (alpha_N - alpha_P), D_f = rAU_f c_s,f A / d >= 0. The
+  // explicit part joins the advecting flux phi_rest (implicit first-order upwind alpha), the
+  // implicit part is a diffusion of alpha with the lagged face alpha (the denser side): an
+  // M-matrix with column sums V/dt, so alpha >= 0 and sum alpha V is conserved to round-off.
+  const double t0 = now_s();
+  const int n = mesh_.num_cells();
+  FixedPatternAssembler& as = ls_->alpha_asm;
+  as.begin(n, n);
+  Eigen::VectorXd rhs(n);
+  for (int c = 0; c < n; ++c) {
+    as.add(c, c, mesh_.area(c) / dt);
+    rhs[c] = mesh_.area(c) / dt * old.alpha_s[c];
+  }
+  std::vector<double> D(mesh_.num_faces(), 0.0), rest(mesh_.num_faces(), 0.0);
+  for (int fi = 0; fi < mesh_.num_faces(); ++fi) {
+    const Face& fc = mesh_.face(fi);
+    const int P = fc.owner, N = fc.neighbour;
+    if (N < 0) continue;
+    const double aP = std::max(f_.alpha_s[P], 0.0), aN = std::max(f_.alpha_s[N], 0.0);
+    const double cf = 0.5 * (cell_[P].c_s + cell_[N].c_s);
+    D[fi] = rAUf_s[fi] * std::max(cf, 0.0) * fc.length / fc.dist;
+    rest[fi] = phi_s_[fi] + D[fi] * (aN - aP);
+    // upwind advection r alpha_up and the diffusion aD (alpha_P - alpha_N); all four entries
+    // every time (fixed pattern)
+    const double rp = std::max(rest[fi], 0.0), rn = std::min(rest[fi], 0.0);
+    const double aD = std::max(aP, aN) * D[fi];
+    as.add(P, P, rp + aD);
+    as.add(P, N, rn - aD);
+    as.add(N, N, -rn + aD);
+    as.add(N, P, -rp - aD);
+  }
+  as.finish();  // (fixed pattern by construction)
+  const Eigen::SparseMatrix<double>& M = as.matrix();
+  const double t1 = now_s();
+  times_.assembly += t1 - t0;
+  auto& lu = ls_->alpha;
+  if (!ls_->alpha_ready) {
+    lu.analyzePattern(M);
+    ls_->alpha_ready = true;
+  }
+  lu.factorize(M);
+  const double t2 = now_s();
+  times_.factorisation += t2 - t1;
+  if (lu.info() != Eigen::Success) return false;
+  const Eigen::VectorXd a = lu.solve(rhs);
+  times_.solve += now_s() - t2;
+  for (int fi = 0; fi < mesh_.num_faces(); ++fi) {
+    const Face& fc = mesh_.face(fi);
+    if (fc.neighbour < 0) continue;
+    // the solids velocity flux with the implicit solids-pressure response
+    phi_s_[fi] = rest[fi] - D[fi] * (a[fc.neighbour] - a[fc.owner]);
+  }
+  // p_s and its slope follow alpha to first order until the next closure update
+  for (int c = 0; c < n; ++c) {
+    cell_[c].p_s += cell_[c].c_s * (a[c] - f_.alpha_s[c]);
+    f_.alpha_s[c] = a[c];
+  }
+  times_.alpha += now_s() - t0;
+  return true;
+}
+
 StepReport TwoFluidSolver::advance(double dt) {
   StepReport rep;
   const FlowField old = f_;
-  const int n = mesh_.num_cells();
+  const std::vector<double> old_phi_s = phi_s_, old_phi_g = phi_g_;
+  const int n = mesh_.num_cells(), nf = mesh_.num_faces();
   const auto& num = scene_.numerics;
   const double u_ref = std::max(std::abs(wall_speed()), 1e-2);
-  std::vector<Eigen::Triplet<double>> T;
-  Eigen::VectorXd b;
+  auto restore = [&] {
+    f_ = old;
+    phi_s_ = old_phi_s;
+    phi_g_ = old_phi_g;
+  };
+  std::vector<Eigen::Vector2d> HbyA_s, HbyA_g;
+  std::vector<double> A_s, A_g, rAUf_s(nf, 0.0), rAUf_g(nf, 0.0), phi0_s(nf, 0.0), phi0_g(nf, 0.0);
+  std::vector<double> hs(nf, 0.0), hg(nf, 0.0), Fs, Fg;
+  double first_change = 0.0;
   for (int it = 1; it <= num.max_nonlinear_iterations; ++it) {
+    const Eigen::VectorXd a_prev = f_.alpha_s, ux_prev = f_.us_x, uy_prev = f_.us_y;
     double t0 = now_s();
     update_closures(dt, /*update_theta=*/it == 1);
-    double t1 = now_s();
-    times_.closures += t1 - t0;
-    assemble(dt, old, T, b);
-    A_.resize(kNv * n, kNv * n);
-    A_.setFromTriplets(T.begin(), T.end());
-    double t2 = now_s();
-    times_.assembly += t2 - t1;
-    if (!pattern_ready_) {
-      lu_.analyzePattern(A_);
-      pattern_ready_ = true;
+    for (int fi = 0; fi < nf; ++fi) {
+      const Face& fc = mesh_.face(fi);
+      alpha_face_[fi] = fc.neighbour < 0 ? f_.alpha_s[fc.owner]
+                                         : fc.weight * f_.alpha_s[fc.owner] + (1 - fc.weight) * f_.alpha_s[fc.neighbour];
+      alpha_face_[fi] = std::max(alpha_face_[fi], 0.0);
     }
-    lu_.factorize(A_);
-    double t3 = now_s();
-    times_.factorisation += t3 - t2;
-    if (lu_.info() != Eigen::Success || !b.allFinite()) {
-      f_ = old;
+    times_.closures += now_s() - t0;
+    predict_momentum(true, dt, old, HbyA_s, A_s);
+    if (!HbyA_s.empty()) predict_momentum(false, dt, old, HbyA_g, A_g);
+    if (HbyA_s.empty() || HbyA_g.empty()) {
       rep.ok = false;
-      rep.reason = "t = " + std::to_string(time_) + " s: the coupled linear system is singular (" + lu_.lastErrorMessage() + ")";
+      rep.reason = "t = " + std::to_string(time_) + " s: the " + (HbyA_s.empty() ? "solids" : "gas") +
+                   " momentum matrix is singular (outer iteration " + std::to_string(it) + ")";
+      restore();
       return rep;
     }
-    Eigen::VectorXd x = lu_.solve(b);
-    times_.solve += now_s() - t3;
-    ++times_.iterations;
-    double da = 0, du = 0;
-    int worst_cell = 0;
-    for (int c = 0; c < n; ++c) {
-      if (std::abs(x[idx(c, kAlpha)] - f_.alpha_s[c]) > da) worst_cell = c;
-      da = std::max(da, std::abs(x[idx(c, kAlpha)] - f_.alpha_s[c]));
-      // velocity change weighted by the solids fraction: massless solids in the freeboard do
-      // not decide convergence
-      const double wa = std::min(1.0, std::max(f_.alpha_s[c], 0.0) / (0.5 * scene_.particles.alpha_max));
-      du = std::max({du, wa * std::abs(x[idx(c, kUsx)] - f_.us_x[c]), wa * std::abs(x[idx(c, kUsy)] - f_.us_y[c])});
-      f_.alpha_s[c] = x[idx(c, kAlpha)];
-      f_.us_x[c] = x[idx(c, kUsx)];
-      f_.us_y[c] = x[idx(c, kUsy)];
-      f_.ug_x[c] = x[idx(c, kUgx)];
-      f_.ug_y[c] = x[idx(c, kUgy)];
-      f_.p[c] = x[idx(c, kP)];
+    // momentum interpolation of the face fluxes without the pressure (added in solve_pressure)
+    face_forces(true, Fs);
+    face_forces(false, Fg);
+    for (int fi = 0; fi < nf; ++fi) {
+      const Face& fc = mesh_.face(fi);
+      const int P = fc.owner, N = fc.neighbour;
+      if (N < 0) {
+        hs[fi] = hg[fi] = phi0_s[fi] = phi0_g[fi] = 0.0;
+        continue;
+      }
+      const double w = fc.weight, A = fc.length;
+      rAUf_s[fi] = 1.0 / (w * A_s[P] + (1 - w) * A_s[N]);
+      rAUf_g[fi] = 1.0 / (w * A_g[P] + (1 - w) * A_g[N]);
+      hs[fi] = (w * HbyA_s[P] + (1 - w) * HbyA_s[N]).dot(fc.normal) * A;
+      hg[fi] = (w * HbyA_g[P] + (1 - w) * HbyA_g[N]).dot(fc.normal) * A;
+      const double dpdn = (f_.p[N] - f_.p[P]) / fc.dist;
+      // F without its pressure part
+      phi0_s[fi] = hs[fi] + rAUf_s[fi] * (Fs[fi] + alpha_face_[fi] * dpdn) * A;
+      phi0_g[fi] = hg[fi] + rAUf_g[fi] * (Fg[fi] + (1.0 - alpha_face_[fi]) * dpdn) * A;
     }
-    resolve_alpha(dt, old, x);
+    solve_pressure(phi0_s, phi0_g, rAUf_s, rAUf_g);
+    if (!solve_alpha(dt, old, rAUf_s)) {
+      rep.ok = false;
+      rep.reason = "t = " + std::to_string(time_) + " s: the solids continuity matrix is singular (outer iteration " +
+                   std::to_string(it) + ")";
+      restore();
+      return rep;
+    }
+    // cell velocities from the face fluxes: u = HbyA + reconstruct((phi - phiHbyA) / A)
+    {
+      std::vector<double> vs(nf, 0.0), vg(nf, 0.0);
+      for (int fi = 0; fi < nf; ++fi) {
+        const Face& fc = mesh_.face(fi);
+        if (fc.neighbour < 0) continue;
+        vs[fi] = (phi_s_[fi] - hs[fi]) / fc.length;
+        vg[fi] = (phi_g_[fi] - hg[fi]) / fc.length;
+      }
+      const auto Rs = reconstruct(vs), Rg = reconstruct(vg);
+      for (int c = 0; c < n; ++c) {
+        f_.us_x[c] = HbyA_s[c].x() + Rs[c].x();
+        f_.us_y[c] = HbyA_s[c].y() + Rs[c].y();
+        f_.ug_x[c] = HbyA_g[c].x() + Rg[c].x();
+        f_.ug_y[c] = HbyA_g[c].y() + Rg[c].y();
+      }
+    }
     if (scene_.models.granular_temperature.model == "transport") {
-      double t4 = now_s();
+      const double t4 = now_s();
       solve_theta_transport(dt, old);
       times_.theta += now_s() - t4;
     }
-    if (std::getenv("DRUMCAL_DEBUG_ITER")) {
-      double csmax = 0, mumax = 0, thmax = 0, Kmax = 0;
-      for (const Cell& k : cell_) { csmax = std::max(csmax, k.c_s); mumax = std::max(mumax, k.mu); thmax = std::max(thmax, k.theta); Kmax = std::max(Kmax, k.K); }
-      std::fprintf(stderr, "  worst cell %d ring %d sector %d alpha %.4g\n", worst_cell, mesh_.ring_of(worst_cell), mesh_.sector_of(worst_cell), f_.alpha_s[worst_cell]);
-      std::fprintf(stderr, "  it %d da %.3e du %.3e amin %.3e amax %.5f |us|max %.3e |ug|max %.3e pmax %.3e pmin %.3e c_s %.3e mu %.3e th %.3e K %.3e\n", it, da, du,
-                   f_.alpha_s.minCoeff(), f_.alpha_s.maxCoeff(), f_.us_x.cwiseAbs().maxCoeff() + f_.us_y.cwiseAbs().maxCoeff(),
-                   f_.ug_x.cwiseAbs().maxCoeff() + f_.ug_y.cwiseAbs().maxCoeff(), f_.p.maxCoeff(), f_.p.minCoeff(), csmax, mumax, thmax, Kmax);
-    }
-    {
-      const std::string bad_it = check_field(f_);
-      if (!bad_it.empty() && bad_it.find("not finite") != std::string::npos) {
-        f_ = old;
-        rep.ok = false;
-        rep.reason = bad_it + " (Picard iteration " + std::to_string(it) + ")";
-        return rep;
-      }
-    }
+    ++times_.iterations;
     rep.iterations = it;
+    double da = 0.0, du = 0.0;
+    int worst = 0;
+    for (int c = 0; c < n; ++c) {
+      const double d = std::abs(f_.alpha_s[c] - a_prev[c]);
+      if (d > da) {
+        da = d;
+        worst = c;
+      }
+      // velocity change weighted by the solids fraction: massless solids in the freeboard do
+      // not decide convergence
+      const double wa = std::min(1.0, std::max(f_.alpha_s[c], 0.0) / (0.5 * scene_.particles.alpha_max));
+      du = std::max({du, wa * std::abs(f_.us_x[c] - ux_prev[c]), wa * std::abs(f_.us_y[c] - uy_prev[c])});
+    }
     rep.change = std::max(da / scene_.particles.alpha_max, du / u_ref);
-    if (!std::isfinite(rep.change)) break;
+    if (it == 1) first_change = rep.change;
+    if (std::getenv("DRUMCAL_DEBUG_ITER")) {
+      int cu = 0, cg = 0;
+      const double us = std::sqrt((f_.us_x.array().square() + f_.us_y.array().square()).maxCoeff(&cu));
+      const double ug = std::sqrt((f_.ug_x.array().square() + f_.ug_y.array().square()).maxCoeff(&cg));
+      std::fprintf(stderr, "  t %.4f it %d da %.3e du %.3e worst %d (ring %d) amax %.5f |us|max %.3e at %d (ring %d, alpha %.3g) |ug|max %.3e at %d (ring %d) pmax %.3e\n",
+                   time_, it, da, du, worst, mesh_.ring_of(worst), f_.alpha_s.maxCoeff(), us, cu, mesh_.ring_of(cu),
+                   f_.alpha_s[cu], ug, cg, mesh_.ring_of(cg), f_.p.cwiseAbs().maxCoeff());
+      const Cell& k = cell_[cu];
+      std::fprintf(stderr, "     at %d: theta %.3e p_s %.3e c_s %.3e mu %.3e K %.3e | max theta %.3e\n", cu, k.theta, k.p_s,
+                   k.c_s, k.mu, k.K, f_.theta.maxCoeff());
+    }
+    const std::string bad = check_field(f_);
+    if (!bad.empty()) {
+      rep.ok = false;
+      rep.reason = bad + " (outer iteration " + std::to_string(it) + ")";
+      restore();
+      return rep;
+    }
     if (rep.change < num.nonlinear_tol) {
       rep.converged = true;
       break;
     }
-    if (it > 3 && rep.change > 1.0) break;  // diverging: give up early, the caller halves dt
+    if (it > 2 && rep.change > std::max(1.0, 10.0 * first_change)) {
+      // the outer iterations diverge: reject, the caller halves dt
+      restore();
+      return rep;
+    }
   }
-  if (!rep.converged && !(rep.change < 10.0 * num.nonlinear_tol)) {
-    // Not converged: reject the step (field restored, time not advanced); the caller retries
-    // with a smaller step.
-    f_ = old;
-    return rep;
-  }
-  const std::string bad = check_field(f_);
-  if (!bad.empty()) {
-    rep.ok = false;
-    rep.reason = bad;
-    f_ = old;
-    return rep;
-  }
+  for (int c = 0; c < n; ++c) f_.p_s[c] = cell_[c].p_s;
   time_ += dt;
   return rep;
 }

@@ -3,31 +3,35 @@
 /// The study's 2-D two-fluid KTGF model (Eqs. 1-18) on the drum grid, advanced by implicit
 /// (backward Euler) steps. Gas and solids share the pressure p (Eqs. 4-5).
 ///
-/// Discretisation (finite volumes, collocated, orthogonal polar grid, drum_mesh.hpp):
-///  - unknowns per cell: alpha_s, u_s (x, y), u_g (x, y), p, and Theta (transport form);
-///  - each Picard iteration solves ONE coupled sparse linear system for (alpha_s, u_s, u_g, p)
-///    with Eigen's SparseLU, with closures (viscosities, drag K_sg, dp_s/dalpha, Theta) frozen
-///    at the previous iterate. Everything stiff is implicit in that system: viscous and
-///    frictional stresses (normal-gradient part), drag coupling (both phases in one system, no
-///    partial elimination needed), gravity, pressure, and the solids-pressure response
-///    p_s(alpha) ~ p_s* + dp_s/dalpha (alpha - alpha*), which enters the momentum equations and,
-///    through Rhie-Chow momentum interpolation of the face fluxes, the solids continuity as an
-///    implicit diffusion of alpha with coefficient D_s dp_s/dalpha (the "solids-pressure
-///    correction" of established codes). The transpose and bulk-viscosity parts of the stress
-///    are lagged (deferred correction).
-///  - face volume fluxes F = alpha_up U (solids) and (1 - alpha)_up U_g (gas), first-order upwind,
-///    Newton-linearised in the product; every face flux appears with opposite signs in its two
-///    cells and the wall is impermeable, so the solids volume is conserved to round-off by the
-///    linear solve itself (no clipping, no correction step).
-///  - Theta: algebraic (local equilibrium, ktgf::theta_algebraic) or transport (Eq. 13, its own
-///    linear system per iteration with the dissipation linearised implicitly).
-///  - mixture continuity sum_f (F_s + F_g) = 0; the pressure is pinned to 0 in the centre cell
-///    (the rows sum to zero identically, so one is redundant and the pin is exact).
+/// Discretisation (finite volumes, collocated, orthogonal polar grid, drum_mesh.hpp) and the
+/// step, a segregated pressure-based scheme in the form of OpenFOAM's twoPhaseEulerFoam
+/// (implicit phase pressure, face-based forces) with outer correctors:
+///  1. closures at the current iterate (Theta lagged by one step in the algebraic form);
+///  2. momentum predictor per phase, one sparse system for both velocity components (the wall
+///     and the normal-stress terms couple them): inertia, implicit own-phase drag K u_k with the
+///     other phase's velocity lagged, implicit first-order upwind convection, implicit viscous and
+///     frictional stress (normal-gradient part; tangential parts of the transpose/bulk terms
+///     lagged), the wall condition linearised implicitly, and the pressure, solids-pressure and
+///     gravity forces as face forces reconstructed to the cells;
+///  3. momentum interpolation: face fluxes interp(HbyA).n + rAU_f F_f with the face forces
+///     F_f = -alpha_f dp/dn - dp_s/dn + alpha_f rho g.n computed on the face (a bed at rest is
+///     then in exact discrete equilibrium) and rAU_f = 1 / interp(A) (the bed side of a surface
+///     face dominates; interpolating rAU itself would give a massless freeboard cell's huge
+///     response to the bed's pressure jump);
+///  4. pressure: mixture continuity sum_f (alpha_s,f U_s,f + alpha_g,f U_g,f) A_f = 0, a symmetric
+///     positive Laplacian (SimplicialLDLT), pinned to 0 in the centre cell;
+///  5. solids continuity with the solids pressure implicit: p_s^{new} = p_s + c_s d(alpha), so the
+///     face flux gains -rAU_f c_s,f d(alpha)/dn, a diffusion of alpha; the rest of the flux is
+///     advected with implicit first-order upwind alpha. The matrix is an M-matrix whose columns
+///     sum to V/dt: alpha_s >= 0 and the solids volume is conserved to round-off;
+///  6. cell velocities from the face fluxes (fvc::reconstruct), Theta transport if selected.
+/// The outer correctors repeat 1-6 until the relative change is below numerics.nonlinear_tol or
+/// numerics.max_nonlinear_iterations is reached (the step is kept, as in PIMPLE, unless the
+/// iterates grow or a field leaves its bounds: then it is rejected and the caller halves dt).
 ///
-/// Why Eigen SparseLU and not a SUNDIALS integrator here: each step is a large-step implicit
-/// solve whose Jacobian structure we own; a direct factorisation of the coupled system (4-20k
-/// unknowns) is robust for the drag/viscous/packing stiffness and costs milliseconds. SUNDIALS
-/// KINSOL serves the steady mode (issue 4), where Newton-Krylov on the same residual pays.
+/// Why Eigen's sparse direct solvers and not a SUNDIALS integrator for the step: the segregated
+/// systems are small (2n and n unknowns) and a direct factorisation costs well under a
+/// millisecond at the study's grid; SUNDIALS KINSOL serves the steady mode (issue 4).
 #include <memory>
 #include <string>
 #include <vector>
@@ -46,7 +50,7 @@ namespace drumcal {
 struct StepReport {
   bool ok = true;
   std::string reason;    ///< why the step failed: time, cell, quantity
-  int iterations = 0;    ///< Picard iterations used
+  int iterations = 0;    ///< outer corrector iterations used
   double change = 0.0;   ///< last relative change
   bool converged = false;
 };
@@ -54,12 +58,15 @@ struct StepReport {
 /// Time spent per phase [s], accumulated over the run (for the benchmark).
 struct PhaseTimes {
   double closures = 0, assembly = 0, factorisation = 0, solve = 0, theta = 0;
+  double momentum = 0, pressure = 0, alpha = 0;  ///< wall time of each sub-step (assembly + solve)
   long iterations = 0;
 };
 
 class TwoFluidSolver {
  public:
   explicit TwoFluidSolver(const Scene& scene);
+  ~TwoFluidSolver();
+  TwoFluidSolver(TwoFluidSolver&&) noexcept;
   /// As above on an explicitly given mesh (verification tests).
   TwoFluidSolver(const Scene& scene, DrumMesh mesh);
 
@@ -89,23 +96,6 @@ class TwoFluidSolver {
   double wall_speed() const { return scene_.operation.omega() * mesh_.radius(); }
 
  private:
-  /// A linear form sum_k coef_k x[col_k] + c over the coupled unknowns (a face flux).
-  struct LinForm {
-    int n = 0;
-    int col[12];
-    double coef[12];
-    double c = 0.0;
-    void add(int column, double value) {
-      col[n] = column;
-      coef[n] = value;
-      ++n;
-    }
-    double eval(const Eigen::VectorXd& x) const {
-      double s = c;
-      for (int k = 0; k < n; ++k) s += coef[k] * x[col[k]];
-      return s;
-    }
-  };
   struct Cell {
     double g0, dg0, p_s, c_s, p_kin, p_fr, mu, mu_kc, lam, K, theta, a_s, a_g;
   };
@@ -116,12 +106,20 @@ class TwoFluidSolver {
   void update_closures(double dt, bool update_theta);
   /// The wall model at a wall face for the current field; slip = solids slip along the tangent.
   WallResponse wall_response(const Face& fc, double& slip) const;
-  void assemble(double dt, const FlowField& old, std::vector<Eigen::Triplet<double>>& T,
-                Eigen::VectorXd& b);
+  /// Momentum predictor of one phase (solids = true) for both components; returns HbyA and
+  /// the per-unit-volume diagonal A (so rAU = 1/A) per cell.
+  void predict_momentum(bool solids, double dt, const FlowField& old, std::vector<Eigen::Vector2d>& HbyA,
+                        std::vector<double>& Adiag);
+  /// Face forces per unit volume along the face normal (interior faces; 0 at the wall).
+  void face_forces(bool solids, std::vector<double>& F) const;
+  /// Cell vectors whose face-normal components fit v_f (least squares over the cell's faces).
+  std::vector<Eigen::Vector2d> reconstruct(const std::vector<double>& v) const;
+  void solve_pressure(const std::vector<double>& phi0_s, const std::vector<double>& phi0_g,
+                      const std::vector<double>& rAUf_s, const std::vector<double>& rAUf_g);
+  bool solve_alpha(double dt, const FlowField& old, const std::vector<double>& rAUf_s);
   void solve_theta_transport(double dt, const FlowField& old);
   void gradients(const Eigen::VectorXd& q, std::vector<Eigen::Vector2d>& g, int kind) const;
   void solids_pressure_gradient();
-  void resolve_alpha(double dt, const FlowField& old, const Eigen::VectorXd& x);
   Eigen::Vector2d wall_velocity(const Eigen::Vector2d& x) const;
   std::string check_field(const FlowField& f) const;
 
@@ -134,11 +132,12 @@ class TwoFluidSolver {
   std::unique_ptr<DragModel> drag_;
   std::vector<Cell> cell_;
   std::vector<Eigen::Vector2d> grad_p_, grad_ps_, grad_usx_, grad_usy_, grad_ugx_, grad_ugy_;
-  Eigen::SparseMatrix<double> A_;
-  Eigen::SparseLU<Eigen::SparseMatrix<double>, Eigen::AMDOrdering<int>> lu_;
-  bool pattern_ready_ = false;
+  struct LinearSolvers;
+  std::unique_ptr<LinearSolvers> ls_;
   PhaseTimes times_;
-  std::vector<LinForm> face_Us_;  ///< solids face velocity flux forms of the last assembly
+  std::vector<double> phi_s_, phi_g_;   ///< face phase velocity fluxes U_f.n A_f [m2/s] (owner -> neighbour)
+  std::vector<double> alpha_face_;      ///< face alpha_s of the mixture continuity (linear interpolation)
+  std::vector<Eigen::Matrix2d> recon_;  ///< per cell (sum_f n n^T A_f)^-1 for reconstruct()
 };
 
 }  // namespace drumcal

@@ -102,6 +102,14 @@ struct RegularisationSpec {
   double theta_min_m2s2 = 1e-8;    ///< floor on the granular temperature [m2 s-2]
   double slip_smoothing_ms = 1e-3; ///< Coulomb slip smoothing U/sqrt(U^2+u_eps^2) [m/s]
   double alpha_momentum_floor = 1e-4;  ///< alpha_s used in solids inertia/division where alpha_s below it
+  /// Plastic packing pressure added to the granular pressure (ktgf::plastic_pressure):
+  /// P_pl ((alpha - alpha_pl) / (alpha_max - alpha_pl))^n above alpha_pl; 0 switches it off.
+  /// Algebraic Theta: alpha_s below which Theta = Theta_min (freeboard) [-]
+  double theta_dilute_alpha = 0.01;
+  double theta_max_m2s2 = 0.1;  ///< cap on the algebraic Theta [m2 s-2]
+  double plastic_pressure_pa = 1e5;
+  double plastic_onset = 0.6;     ///< alpha_pl, must be < alpha_max
+  double plastic_exponent = 4.0;  ///< n
 };
 
 struct NumericsSpec {

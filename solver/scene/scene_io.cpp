@@ -125,6 +125,15 @@ void validate_scene(const Scene& s, const std::string& source) {
   if (!(f.alpha_split > 0.0 && f.alpha_split < p.alpha_max))
     throw InputError(where("models.friction.alpha_split") + "alpha_split = " +
                      format_double(f.alpha_split) + " must be in (0, alpha_max) with " + amax);
+  if (!(n.regularisation.theta_max_m2s2 > n.regularisation.theta_min_m2s2))
+    throw InputError(where("numerics.regularisation.theta_max_m2s2") + "theta_max_m2s2 = " +
+                     format_double(n.regularisation.theta_max_m2s2) +
+                     " must be > numerics.regularisation.theta_min_m2s2 = " +
+                     format_double(n.regularisation.theta_min_m2s2));
+  if (!(n.regularisation.plastic_onset < p.alpha_max))
+    throw InputError(where("numerics.regularisation.plastic_onset") + "plastic_onset = " +
+                     format_double(n.regularisation.plastic_onset) + " must be < " + amax +
+                     " (allowed: (0, alpha_max))");
   if (f.model == "johnson_jackson" && !(n.regularisation.g0_alpha_ratio * p.alpha_max > f.alpha_min))
     throw InputError(where("numerics.regularisation.g0_alpha_ratio") +
                      "g0_alpha_ratio * alpha_max = " +

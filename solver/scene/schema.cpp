@@ -247,6 +247,26 @@ std::vector<KeyInfo> build_keys() {
   k.push_back(float_key("numerics.regularisation.alpha_momentum_floor",
                         DRUMCAL_MEMBER(numerics.regularisation.alpha_momentum_floor), "-", open01,
                         "alpha_s used in solids inertia and divisions where alpha_s is below it"));
+  k.push_back(float_key("numerics.regularisation.theta_dilute_alpha",
+                        DRUMCAL_MEMBER(numerics.regularisation.theta_dilute_alpha), "-", open01,
+                        "algebraic Theta: below this alpha_s (the freeboard) Theta = Theta_min; "
+                        "-> 0 computes the local balance everywhere"));
+  k.push_back(float_key("numerics.regularisation.theta_max_m2s2",
+                        DRUMCAL_MEMBER(numerics.regularisation.theta_max_m2s2), "m2 s-2", positive,
+                        "cap on the algebraic Theta (0.1 = fluctuations of 0.3 m/s, the wall "
+                        "speed at 65 rpm); -> inf removes it"));
+  k.push_back(float_key("numerics.regularisation.plastic_pressure_pa",
+                        DRUMCAL_MEMBER(numerics.regularisation.plastic_pressure_pa), "Pa",
+                        nonnegative,
+                        "plastic packing pressure P_pl ((alpha-alpha_pl)/(alpha_max-alpha_pl))^n "
+                        "added to p_s above alpha_pl (carries the bed's weight when Theta -> "
+                        "Theta_min); 0 = off, pure KTGF"));
+  k.push_back(float_key("numerics.regularisation.plastic_onset",
+                        DRUMCAL_MEMBER(numerics.regularisation.plastic_onset), "-", open01,
+                        "alpha_pl, onset of the plastic packing pressure; must be < alpha_max"));
+  k.push_back(float_key("numerics.regularisation.plastic_exponent",
+                        DRUMCAL_MEMBER(numerics.regularisation.plastic_exponent), "-",
+                        Range{1.0, false, 100.0, false}, "exponent n of the plastic packing pressure"));
   // --- diagnostics --------------------------------------------------------------------------
   k.push_back(float_key("diagnostics.iso_level", DRUMCAL_MEMBER(diagnostics.iso_level), "-",
                         open01, "bed surface: iso-line of alpha_s (study: 0.3)"));
