@@ -10,8 +10,47 @@
 #include "commands.hpp"
 #include "ensemble_mpi.hpp"
 #include "forward/drum_model.hpp"
+#include "scene/input_error.hpp"
+#include "scene/scene_io.hpp"
+#include "scene/schema.hpp"
 
 namespace drumcal::app {
+
+namespace {
+
+/// Drum studies: the uncertain parameters are float scene keys, a bounded distribution's support
+/// lies inside the key's allowed range, and the fidelity's overrides are valid on the base scene,
+/// all checked before a member runs (an unbounded normal or lognormal is not checked: members that
+/// draw a value outside the range fail and are journaled as failed).
+void validate_drum_study(const uq::StudySpec& spec) {
+  for (const auto& p : spec.parameters) {
+    const std::string where = input_location(spec.file, p.line, "parameter.key");
+    const KeyInfo* k = find_key(p.key);
+    if (!k)
+      throw InputError(where + ": '" + p.key + "' is not a scene key (did you mean '" +
+                       nearest_key(p.key) + "'? 'drumcal keys' lists all)");
+    if (k->type != KeyType::kFloat)
+      throw InputError(where + ": '" + p.key + "' is a " + k->type_name() +
+                       " key; only float scene keys can be uncertain parameters");
+    const uq::Distribution& d = p.distribution;
+    if (!d.bounded()) continue;
+    const double lo = d.kind == uq::DistributionKind::kUniform ? d.p1 : d.p3;
+    const double hi = d.kind == uq::DistributionKind::kUniform ? d.p2 : d.p4;
+    if (!k->in_range(lo) || !k->in_range(hi))
+      throw InputError(input_location(spec.file, p.line, "parameter.lo") + ": the support [" +
+                       format_double(lo) + ", " + format_double(hi) + "] of " + d.describe() +
+                       " leaves the allowed range of '" + p.key + "' " + k->range_text());
+  }
+  if (spec.fidelity.overrides.empty()) return;
+  std::vector<std::string> sets;
+  for (const auto& [key, v] : spec.overrides) sets.push_back(key + "=" + v);
+  Scene scene = load_scene(spec.base_scene, sets);
+  const std::string source = spec.file + ": [fidelity] overrides";
+  for (const auto& [key, v] : spec.fidelity.overrides) apply_override(scene, key, v, source);
+  validate_scene(scene, source);
+}
+
+}  // namespace
 
 void register_ensemble(CLI::App& app) {
   auto* cmd = app.add_subcommand(
@@ -25,7 +64,7 @@ void register_ensemble(CLI::App& app) {
   auto study = std::make_shared<std::string>();
   auto seed = std::make_shared<long long>(-1);
   auto coordinator_only = std::make_shared<bool>(false);
-  cmd->add_option("STUDY", *study, "study specification (TOML)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("STUDY", *study, "study specification (TOML)")->required();  // load_study: exit 2
   cmd->add_option("--out", opt->out_dir,
                   "output folder (default: [output].dir of the study, else out/<study-stem>)");
   cmd->add_option("--samples", opt->samples,
@@ -41,7 +80,11 @@ void register_ensemble(CLI::App& app) {
     if (*seed >= 0) opt->seed = static_cast<std::uint64_t>(*seed);
     opt->rank0_evaluates = !*coordinator_only;
     const uq::ModelFactory factory = [](const uq::StudySpec& spec) -> std::unique_ptr<ForwardModel> {
-      if (spec.model == uq::ModelKind::kDrum) return make_drum_model(spec.base_scene, spec.overrides);
+      if (spec.model == uq::ModelKind::kDrum) {
+        auto model = make_drum_model(spec.base_scene, spec.overrides);
+        validate_drum_study(spec);
+        return model;
+      }
       return uq::make_analytic_model(spec);
     };
     try {

@@ -7,6 +7,7 @@
 /// runs each optimiser in turn (DIR/<optimizer>/...) and writes DIR/compare.{csv,json,png}.
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -23,6 +24,8 @@
 #include "forward/drum_model.hpp"
 #include "output/atomic_file.hpp"
 #include "scene/input_error.hpp"
+#include "scene/scene_io.hpp"
+#include "scene/schema.hpp"
 #include "targets.hpp"
 
 namespace drumcal::app {
@@ -50,6 +53,58 @@ std::unique_ptr<ForwardModel> build_model(const inv::FitSpec& spec) {
     return inv::make_analytic_model(spec.model, spec.model_overrides);
   } catch (const std::invalid_argument& e) {
     throw InputError(input_location(spec.file, 0, "model.overrides") + " or --set: " + e.what());
+  }
+}
+
+/// Checks the fitted parameters against the model before anything is created or run: each must
+/// be one of the model's parameters; for the drum, a float scene key whose allowed range holds
+/// the whole box [lo, hi] (the optimiser may evaluate the bounds themselves).
+void validate_parameters(const inv::FitSpec& spec, const ForwardModel& model) {
+  const auto keys = model.parameter_keys();
+  for (size_t i = 0; i < spec.parameters.size(); ++i) {
+    const inv::ParameterSpec& p = spec.parameters[i];
+    const std::string where = input_location(spec.file, p.line, "parameter[" + std::to_string(i) + "].key");
+    if (spec.model == "drum") {
+      const KeyInfo* k = find_key(p.key);
+      if (!k)
+        throw InputError(where + ": '" + p.key + "' is not a scene key (did you mean '" +
+                         nearest_key(p.key) + "'? 'drumcal keys' lists all)");
+      if (k->type != KeyType::kFloat)
+        throw InputError(where + ": '" + p.key + "' is a " + k->type_name() +
+                         " key; only float scene keys can be fitted");
+      if (!k->in_range(p.lo) || !k->in_range(p.hi))
+        throw InputError(input_location(spec.file, p.line, "parameter[" + std::to_string(i) + "].bounds") +
+                         ": [" + format_double(p.lo) + ", " + format_double(p.hi) + "] leaves the allowed range of '" +
+                         p.key + "' " + k->range_text());
+      continue;
+    }
+    if (!keys.empty() && std::find(keys.begin(), keys.end(), p.key) == keys.end()) {
+      std::string list;
+      for (const auto& k : keys) list += (list.empty() ? "" : ", ") + k;
+      throw InputError(where + ": '" + p.key + "' is not a parameter of model " + model.name() +
+                       " (allowed: " + list + ")");
+    }
+  }
+}
+
+/// Drum: the fidelity's overrides are scene keys with valid values on top of the base scene and
+/// [model].overrides, checked now rather than in the first forward run.
+void validate_drum_fidelity(const inv::FitSpec& spec) {
+  if (spec.model != "drum" || spec.fidelity.overrides.empty()) return;
+  std::vector<std::string> sets;
+  for (const auto& [k, v] : spec.model_overrides) sets.push_back(k + "=" + v);
+  Scene scene = load_scene(spec.base_scene, sets);
+  const std::string source = spec.file + ": [fidelity] overrides";
+  for (const auto& [k, v] : spec.fidelity.overrides) apply_override(scene, k, v, source);
+  validate_scene(scene, source);
+}
+
+/// ensure_writable_directory with the option named in the message (an InputError: exit 2).
+void ensure_out_dir(const std::string& out) {
+  try {
+    ensure_writable_directory(out);
+  } catch (const std::runtime_error& e) {
+    throw InputError(std::string("--out: ") + e.what());
   }
 }
 
@@ -87,10 +142,12 @@ void run(const FitCli& cli) {
   for (const auto& w : targets.warnings) std::cerr << "drumcal: warning: " << w << "\n";
   for (double rpm : spec.speeds)
     targets.at(rpm, input_location(spec.file, 0, "targets.speeds"));  // validate before work
+  auto model = build_model(spec);
+  validate_parameters(spec, *model);
+  validate_drum_fidelity(spec);
   const std::string out =
       cli.out.empty() ? (fs::path("out") / "fit" / fs::path(cli.spec).stem()).string() : cli.out;
-  ensure_writable_directory(out);
-  auto model = build_model(spec);
+  ensure_out_dir(out);  // after every input check: a bad input creates no folder
   print_header(spec, targets, *model);
 
   inv::FitRunOptions ro;

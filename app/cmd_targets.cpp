@@ -1,5 +1,6 @@
 /// drumcal targets TRACERS... [--drum FILE] --out FILE: PEPT tracer trajectories in, calibration
 /// targets out, measured with the forward model's own diagnostics (issue 8).
+#include <algorithm>
 #include <chrono>
 #include <ctime>
 #include <filesystem>
@@ -91,6 +92,40 @@ Eigen::Vector3d vec(const std::vector<double>& v, const std::string& opt) {
   return {v[0], v[1], v[2]};
 }
 
+/// Output folders this run creates: removed again (while empty) if the run fails before writing
+/// into them, so that a bad input or a failure in the processing leaves no empty folders behind.
+class NewFolders {
+ public:
+  /// Creates `dir` like ensure_writable_directory; --out/--plots name it in the error.
+  void ensure(const std::string& dir, const std::string& option) {
+    fs::path p = fs::absolute(dir).lexically_normal();
+    std::vector<fs::path> missing;
+    for (fs::path q = p; !q.empty() && !fs::exists(q); q = q.parent_path()) {
+      missing.push_back(q);
+      if (q == q.parent_path()) break;
+    }
+    created_.insert(created_.end(), missing.begin(), missing.end());  // deepest first
+    try {
+      ensure_writable_directory(dir);
+    } catch (const std::runtime_error& e) {
+      throw InputError(option + ": " + e.what());
+    }
+  }
+  void keep() { created_.clear(); }
+  ~NewFolders() {
+    std::error_code ec;
+    // Deepest first, so that a parent goes after the folders made inside it.
+    std::sort(created_.begin(), created_.end(), [](const fs::path& a, const fs::path& b) {
+      return a.native().size() > b.native().size();
+    });
+    for (const auto& d : created_)
+      if (fs::is_directory(d, ec) && fs::is_empty(d, ec)) fs::remove(d, ec);
+  }
+
+ private:
+  std::vector<fs::path> created_;
+};
+
 void run(const TargetsOptions& o) {
   pept::DrumHeader h;
   std::string where = "command line";
@@ -115,11 +150,12 @@ void run(const TargetsOptions& o) {
 
   const fs::path out(o.out);
   const std::string out_dir = out.parent_path().empty() ? "." : out.parent_path().string();
-  ensure_writable_directory(out_dir);
+  NewFolders folders;
+  folders.ensure(out_dir, "--out");
   const fs::path json_path = fs::path(out).replace_extension(".json");
   const std::string plots_dir =
       o.plots.empty() ? (out.parent_path() / (out.stem().string() + "_plots")).string() : o.plots;
-  if (!o.no_plots) ensure_writable_directory(plots_dir);
+  if (!o.no_plots) folders.ensure(plots_dir, o.plots.empty() ? "--out (its _plots folder)" : "--plots");
 
   ProgressLine progress("targets " + rpm_tag(h.rpm) + " bootstrap", o.settings.bootstrap, "rep");
   const auto t0 = std::chrono::steady_clock::now();
@@ -186,6 +222,7 @@ void run(const TargetsOptions& o) {
     throw std::runtime_error("no angle of repose from the trajectories (" + s.diag.surface.reason +
                              "); " + o.out + " not written, see " + json_path.string());
   write_text_atomically(o.out, pept::targets_toml(doc));
+  folders.keep();
   std::cerr << "  wrote " << o.out << "\n";
 }
 

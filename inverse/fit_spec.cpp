@@ -58,6 +58,23 @@ std::string string(const toml::node* n, const std::string& file, const std::stri
   return *v;
 }
 
+/// The table `key` of `root`: nullptr when absent, an error naming the key when it is not a table.
+const toml::table* optional_table(const toml::table& root, const std::string& key,
+                                  const std::string& file) {
+  const toml::node* n = root.get(key);
+  if (!n) return nullptr;
+  if (!n->is_table()) throw_input_error(file, line_of(n), key, "must be a table ([" + key + "])");
+  return n->as_table();
+}
+
+/// As optional_table, for a table that must be there (`what` says what it holds).
+const toml::table* required_table(const toml::table& root, const std::string& key,
+                                  const std::string& file, const std::string& what) {
+  const toml::table* t = optional_table(root, key, file);
+  if (!t) throw_input_error(file, 0, key, "missing: a [" + key + "] table with " + what + " is required");
+  return t;
+}
+
 std::vector<std::pair<std::string, std::string>> override_list(const toml::node* n,
                                                               const std::string& file,
                                                               const std::string& key) {
@@ -140,8 +157,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
   if (auto n = root.get("threads")) s.threads = integer(n, file, "threads", 1, 1024);
 
   // [model]
-  const toml::table* m = root["model"].as_table();
-  if (!m) throw_input_error(file, 0, "model", "missing: a [model] table with name is required");
+  const toml::table* m = required_table(root, "model", file, "name");
   check_keys(*m, {"name", "base_scene", "overrides"}, file, "model.");
   s.model = string(m->get("name"), file, "model.name");
   {
@@ -154,16 +170,20 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
            "unknown model '" + s.model + "' (allowed: " + list + ")");
     }
   }
-  if (auto n = m->get("base_scene")) s.base_scene = resolve(base_dir, string(n, file, "model.base_scene"));
+  if (auto n = m->get("base_scene")) {
+    s.base_scene = resolve(base_dir, string(n, file, "model.base_scene"));
+    s.base_scene_line = line_of(n);
+  }
   if (s.model == "drum" && s.base_scene.empty())
     throw_input_error(file, line_of(m), "model.base_scene", "required when model.name = \"drum\"");
   if (auto n = m->get("overrides")) s.model_overrides = override_list(n, file, "model.overrides");
 
   // [targets]
-  const toml::table* t = root["targets"].as_table();
-  if (!t) throw_input_error(file, 0, "targets", "missing: a [targets] table with file and speeds is required");
+  const toml::table* t = required_table(root, "targets", file, "file and speeds");
   check_keys(*t, {"file", "speeds"}, file, "targets.");
+  if (!t->get("file")) throw_input_error(file, line_of(t), "targets.file", "missing (a targets file, relative to this file)");
   s.targets_file = resolve(base_dir, string(t->get("file"), file, "targets.file"));
+  s.targets_file_line = line_of(t->get("file"));
   const toml::array* sp = t->get("speeds") ? t->get("speeds")->as_array() : nullptr;
   if (!sp || sp->empty())
     throw_input_error(file, line_of(t), "targets.speeds", "must be a non-empty array of speeds in rpm");
@@ -177,7 +197,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
   }
 
   // [weights]
-  if (const toml::table* w = root["weights"].as_table()) {
+  if (const toml::table* w = optional_table(root, "weights", file)) {
     check_keys(*w, {"angle", "profile", "active_layer"}, file, "weights.");
     auto get = [&](const char* k, double& dst) {
       if (auto n = w->get(k)) {
@@ -194,7 +214,9 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
   }
 
   // [[parameter]]
-  const toml::array* ps = root["parameter"].as_array();
+  const toml::node* pn = root.get("parameter");
+  const toml::array* ps = pn ? pn->as_array() : nullptr;
+  if (pn && !ps) throw_input_error(file, line_of(pn), "parameter", "must be [[parameter]] tables");
   if (!ps || ps->empty())
     throw_input_error(file, 0, "parameter", "missing: at least one [[parameter]] table is required");
   for (size_t i = 0; i < ps->size(); ++i) {
@@ -261,7 +283,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
   }
 
   // [optimizer]
-  if (const toml::table* o = root["optimizer"].as_table()) {
+  if (const toml::table* o = optional_table(root, "optimizer", file)) {
     auto& op = s.optimizer;
     check_keys(*o,
                {"name", "max_evaluations", "max_iterations", "function_tolerance",
@@ -325,7 +347,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
   }
 
   // [fidelity]
-  if (const toml::table* f = root["fidelity"].as_table()) {
+  if (const toml::table* f = optional_table(root, "fidelity", file)) {
     check_keys(*f, {"name", "overrides"}, file, "fidelity.");
     if (auto n = f->get("name")) s.fidelity.name = string(n, file, "fidelity.name");
     if (auto n = f->get("overrides")) s.fidelity.overrides = override_list(n, file, "fidelity.overrides");
@@ -339,7 +361,16 @@ FitSpec load_fit_spec(const std::string& path) {
   std::stringstream ss;
   ss << in.rdbuf();
   const fs::path base = fs::path(path).parent_path();
-  return parse_fit_spec(ss.str(), path, base.empty() ? "." : base.string());
+  FitSpec s = parse_fit_spec(ss.str(), path, base.empty() ? "." : base.string());
+  // The files it names exist (checked here, not in parse_fit_spec, which reads text only).
+  std::error_code ec;
+  if (!s.base_scene.empty() && !fs::is_regular_file(s.base_scene, ec))
+    throw_input_error(path, s.base_scene_line, "model.base_scene",
+                      "base scene '" + s.base_scene + "' not found (the path is relative to the fit specification)");
+  if (!fs::is_regular_file(s.targets_file, ec))
+    throw_input_error(path, s.targets_file_line, "targets.file",
+                      "targets file '" + s.targets_file + "' not found (the path is relative to the fit specification)");
+  return s;
 }
 
 }  // namespace drumcal::inverse

@@ -81,6 +81,8 @@ struct FitSpec {
   std::string base_scene;   ///< resolved relative to the spec file (drum only)
   std::vector<std::pair<std::string, std::string>> model_overrides;  ///< [model].overrides, --set
   std::string targets_file; ///< resolved relative to the spec file
+  int base_scene_line = 0;  ///< lines of model.base_scene and targets.file (for messages)
+  int targets_file_line = 0;
   std::vector<double> speeds;
   std::vector<ParameterSpec> parameters;
   double weight_angle = 1.0;
@@ -91,7 +93,8 @@ struct FitSpec {
   int threads = 2;
 };
 
-/// Reads and validates a fit spec (paths in it are resolved relative to its folder).
+/// Reads and validates a fit spec (paths in it are resolved relative to its folder; load_fit_spec
+/// also checks that the base scene and the targets file exist, parse_fit_spec reads text only).
 FitSpec load_fit_spec(const std::string& path);
 FitSpec parse_fit_spec(const std::string& text, const std::string& file, const std::string& base_dir);
 

@@ -56,6 +56,23 @@ std::string get_string(const toml::table& t, const std::string& key, const std::
   throw_input_error(file, line_of(n), path, "must be a string");
 }
 
+/// Shortest text of a number for messages ("-0.5", not std::to_string's "-0.500000").
+std::string num(double v) {
+  std::ostringstream os;
+  os.precision(10);
+  os << v;
+  return os.str();
+}
+
+/// The node `key` of `root` as a table (nullptr when absent); an error naming it otherwise.
+const toml::table* optional_table(const toml::table& root, const std::string& key,
+                                  const std::string& file) {
+  const toml::node* n = root.get(key);
+  if (!n) return nullptr;
+  if (!n->is_table()) throw_input_error(file, line_of(n), key, "must be a table ([" + key + "])");
+  return n->as_table();
+}
+
 void check_keys(const toml::table& t, const std::vector<std::string>& allowed,
                 const std::string& file, const std::string& prefix) {
   for (const auto& [k, v] : t) {
@@ -149,14 +166,13 @@ void validate_profile(const std::vector<ProfileTarget>& prof, const std::string&
     const std::string at = " (point " + std::to_string(i + 1) + ")";
     if (!(p.r_over_R >= 0.0 && p.r_over_R <= 1.0))
       throw_input_error(file, line, key,
-           "r_over_R = " + std::to_string(p.r_over_R) + " is outside [0, 1]" + at);
+           "r_over_R = " + num(p.r_over_R) + " is outside the allowed range [0, 1]" + at);
     if (!(p.sigma > 0.0))
       throw_input_error(file, line, key,
-           "sigma = " + std::to_string(p.sigma) + " must be > 0 (allowed: (0, inf) m/s)" + at);
+           "sigma = " + num(p.sigma) + " must be > 0 (allowed: (0, inf) m/s)" + at);
     if (i > 0 && !(p.r_over_R > prof[i - 1].r_over_R))
       throw_input_error(file, line, key, "r_over_R must be strictly increasing, but " +
-                                std::to_string(p.r_over_R) + " follows " +
-                                std::to_string(prof[i - 1].r_over_R) + at);
+                                num(p.r_over_R) + " follows " + num(prof[i - 1].r_over_R) + at);
   }
 }
 
@@ -190,7 +206,7 @@ Targets parse_targets(const std::string& text, const std::string& file,
   Targets t;
   t.file = file;
 
-  if (const toml::table* pv = root["provenance"].as_table()) {
+  if (const toml::table* pv = optional_table(root, "provenance", file)) {
     check_keys(*pv, {"label", "source", "how", "date", "files", "uncertainty_policy"}, file,
                "provenance.");
     const int l = line_of(pv);
@@ -218,7 +234,7 @@ Targets parse_targets(const std::string& text, const std::string& file,
   }
 
   SigmaPolicy policy;
-  if (const toml::table* u = root["uncertainty"].as_table()) {
+  if (const toml::table* u = optional_table(root, "uncertainty", file)) {
     check_keys(*u, {"profile_sigma_abs_m_s", "profile_sigma_rel", "profile_use_stderr"}, file,
                "uncertainty.");
     if (auto v = get_optional_number(*u, "profile_sigma_abs_m_s", file,
@@ -237,7 +253,9 @@ Targets parse_targets(const std::string& text, const std::string& file,
            "profile_sigma_abs_m_s and profile_sigma_rel must be >= 0 and not both zero");
   }
 
-  const toml::array* sp = root["speed"].as_array();
+  const toml::node* spn = root.get("speed");
+  const toml::array* sp = spn ? spn->as_array() : nullptr;
+  if (spn && !sp) throw_input_error(file, line_of(spn), "speed", "must be [[speed]] tables");
   if (!sp || sp->empty())
     throw_input_error(file, 0, "speed", "missing: at least one [[speed]] table is required");
   for (size_t i = 0; i < sp->size(); ++i) {
@@ -252,10 +270,12 @@ Targets parse_targets(const std::string& text, const std::string& file,
     SpeedTarget s;
     s.line = l;
     s.rpm = get_number(*st, "rpm", file, pre + "rpm", l);
-    if (!(s.rpm > 0)) throw_input_error(file, line_of(st->get("rpm")), pre + "rpm", "must be > 0");
+    if (!(s.rpm > 0))
+      throw_input_error(file, line_of(st->get("rpm")), pre + "rpm",
+                        "= " + num(s.rpm) + " must be > 0 (allowed: (0, inf) rpm)");
     for (const auto& o : t.speeds)
       if (std::fabs(o.rpm - s.rpm) < 1e-9)
-        throw_input_error(file, l, pre + "rpm", "speed " + std::to_string(s.rpm) + " rpm appears twice");
+        throw_input_error(file, l, pre + "rpm", "speed " + num(s.rpm) + " rpm appears twice");
     {
       const toml::node* an = st->get("angle_of_repose_deg");
       if (!an) throw_input_error(file, l, pre + "angle_of_repose_deg", "missing (a number, or nan for none)");
@@ -265,19 +285,20 @@ Targets parse_targets(const std::string& text, const std::string& file,
     }
     if (!std::isnan(s.angle_deg) && !(s.angle_deg > -90 && s.angle_deg < 90))
       throw_input_error(file, line_of(st->get("angle_of_repose_deg")), pre + "angle_of_repose_deg",
-           "must be in (-90, 90) degrees");
+           "= " + num(s.angle_deg) + " is outside the allowed range (-90, 90) degrees (or nan for none)");
     s.angle_sigma_deg = get_number(*st, "angle_sigma_deg", file, pre + "angle_sigma_deg", l);
     if (!(s.angle_sigma_deg > 0))
       throw_input_error(file, line_of(st->get("angle_sigma_deg")), pre + "angle_sigma_deg",
-           "= " + std::to_string(s.angle_sigma_deg) + " must be > 0 (allowed: (0, inf) degrees)");
+           "= " + num(s.angle_sigma_deg) + " must be > 0 (allowed: (0, inf) degrees)");
     s.active_layer_m = get_optional_number(*st, "active_layer_m", file, pre + "active_layer_m");
     s.active_layer_sigma_m =
         get_optional_number(*st, "active_layer_sigma_m", file, pre + "active_layer_sigma_m");
     if (s.active_layer_m && !(*s.active_layer_m > 0))
-      throw_input_error(file, line_of(st->get("active_layer_m")), pre + "active_layer_m", "must be > 0 m");
+      throw_input_error(file, line_of(st->get("active_layer_m")), pre + "active_layer_m",
+                        "= " + num(*s.active_layer_m) + " must be > 0 (allowed: (0, inf) m)");
     if (s.active_layer_sigma_m && !(*s.active_layer_sigma_m > 0))
       throw_input_error(file, line_of(st->get("active_layer_sigma_m")), pre + "active_layer_sigma_m",
-           "= " + std::to_string(*s.active_layer_sigma_m) +
+           "= " + num(*s.active_layer_sigma_m) +
                " must be > 0 (allowed: (0, inf) m)");
     if (s.active_layer_sigma_m && !s.active_layer_m)
       throw_input_error(file, l, pre + "active_layer_sigma_m", "given without active_layer_m");

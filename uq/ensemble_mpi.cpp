@@ -256,7 +256,13 @@ void run_ensemble(const std::string& study_file, const EnsembleOptions& opt, con
   long duplicates = 0;
   if (rank == 0) {
     try {
-      ensure_writable_directory(dir);
+      try {
+        ensure_writable_directory(dir);
+      } catch (const std::exception& e) {
+        throw std::runtime_error(std::string(!opt.out_dir.empty() ? "--out" : !study->spec().out_dir.empty()
+                                                 ? study_file + ": key 'output.dir'" : "default output folder") +
+                                 ": " + e.what());
+      }
       duplicates = open_journal(journal, *study, done);
     } catch (const std::exception& e) {
       error = e.what();

@@ -223,6 +223,7 @@ void parse_model(const Reader& r, const toml::table& root, StudySpec& s) {
     if (!scene || scene->empty())
       r.fail(root.get("model"), "model.base_scene", "is required for model \"drum\" (a scene file, relative to the study file)");
     s.base_scene = resolve_path(s.dir, *scene);
+    s.base_scene_line = static_cast<int>(m->get("base_scene")->source().begin.line);
     for (const auto& kv : r.strings(*m, "overrides", "model.overrides")) {
       const auto eq = kv.find('=');
       if (eq == std::string::npos || eq == 0)
@@ -580,7 +581,16 @@ StudySpec load_study(const std::string& path) {
   std::ostringstream ss;
   ss << in.rdbuf();
   const std::string dir = fs::path(path).parent_path().string();
-  return parse_study(ss.str(), path, dir);
+  StudySpec s = parse_study(ss.str(), path, dir);
+  // The files it names exist (checked here; parse_study reads text only).
+  std::error_code ec;
+  if (s.model == ModelKind::kDrum && !fs::is_regular_file(s.base_scene, ec))
+    throw_input_error(path, s.base_scene_line, "model.base_scene",
+                      "base scene '" + s.base_scene + "' not found (the path is relative to the study file)");
+  if (!s.targets_file.empty() && !fs::is_regular_file(s.targets_file, ec))
+    throw_input_error(path, 0, "targets.file",
+                      "targets file '" + s.targets_file + "' not found (the path is relative to the study file)");
+  return s;
 }
 
 bool StudyInputs::independent() const {
@@ -621,8 +631,19 @@ StudyInputs resolve_inputs(const StudySpec& spec, const std::vector<std::string>
   auto check_key = [&](const std::string& key, const std::string& where) {
     if (model_keys.empty()) return;
     if (std::find(model_keys.begin(), model_keys.end(), key) != model_keys.end()) return;
+    if (model_keys.size() <= 12)
+      throw InputError(where + ": '" + key + "' is not a parameter of model \"" + spec.model_name() +
+                       "\"; its parameters are: " + join(model_keys));
+    // The drum takes every scene key: name the nearest instead of listing them all.
+    std::string best;
+    size_t bd = std::string::npos;
+    for (const auto& k : model_keys) {
+      const size_t d = edit_distance(key, k);
+      if (d < bd) bd = d, best = k;
+    }
     throw InputError(where + ": '" + key + "' is not a parameter of model \"" + spec.model_name() +
-                     "\"; its parameters are: " + join(model_keys));
+                     "\" (did you mean '" + best + "'? 'drumcal keys' lists all " +
+                     std::to_string(model_keys.size()) + ")");
   };
   for (const auto& p : spec.parameters) {
     InputParameter ip;

@@ -110,6 +110,7 @@ struct StudySpec {
   double cost_ms = 0;
   std::vector<FailRegion> fail_regions;
   std::string base_scene;  ///< resolved path (drum)
+  int base_scene_line = 0; ///< its line in the study file (for messages)
   std::vector<std::pair<std::string, std::string>> overrides;  ///< drum scene overrides
   Fidelity fidelity;
 
@@ -142,7 +143,8 @@ struct StudySpec {
   long members(int k) const;
 };
 
-/// Reads and validates a study file. Throws InputError.
+/// Reads and validates a study file, and checks that the base scene and targets file it names
+/// exist (parse_study reads text only). Throws InputError.
 StudySpec load_study(const std::string& path);
 /// Same from text; `file` names it in messages, `dir` resolves relative paths.
 StudySpec parse_study(const std::string& text, const std::string& file, const std::string& dir);

@@ -72,6 +72,15 @@ SpeedTargets build_speed_targets(const std::vector<std::string>& files, const Dr
     throw InputError("--cell-size: " + num(st.cell_size_m) + " m must be in (0, R) with the drum radius R = " +
                      num(header.radius_m()) + " m (drum.radius = " + num(header.radius) + " " +
                      header.units + ")");
+  // Upper end of the grid: R / cell size <= 1000 (about 3 million cells), so that a typo in
+  // --cell-size or drum.radius is an error, not an exhausted memory.
+  if (!(header.radius_m() / st.cell_size_m <= 1000.0))
+    throw InputError("--cell-size: " + num(st.cell_size_m) + " m is too small for the drum radius R = " +
+                     num(header.radius_m()) + " m (allowed: [R/1000, R))");
+  if (!(std::isfinite(st.window_s) && st.window_s > 0))
+    throw InputError("--window-s: must be a finite time > 0 s, got " + num(st.window_s));
+  if (!std::isfinite(st.block_s))
+    throw InputError("--block-s: must be a finite time (<= 0: one revolution), got " + num(st.block_s));
   if (st.bootstrap < 0) throw InputError("--bootstrap: must be >= 0");
   TargetsSettings st_copy = st;
   if (!(st_copy.options.wall_margin_m > 0)) st_copy.options.wall_margin_m = std::max(3e-3, st.cell_size_m);
@@ -104,6 +113,13 @@ SpeedTargets build_speed_targets_impl(const std::vector<std::string>& files, con
   for (const auto& k : kin) out.samples += static_cast<long>(k.t.size());
   const double period = 2 * kPi / std::abs(out.omega);
   out.block_s = st.block_s > 0 ? st.block_s : period;
+  // Each occupied block holds a copy of the cell sums: bound their number before binning.
+  constexpr double kMaxBlocksPerTracerFile = 100000.0;
+  for (const auto& f : out.files)
+    if (!((f.t_last - f.t_first) * st.use_fraction / out.block_s <= kMaxBlocksPerTracerFile))
+      throw InputError("--block-s: blocks of " + num(out.block_s) + " s cut " + f.file + " (" +
+                       num(f.t_last - f.t_first) + " s) into more than 100000 blocks (allowed: a "
+                       "block of at least the recording / 100000)");
   const BlockSet bs = bin_blocks(out.mesh, kin, out.block_s, st.use_fraction);
   out.n_blocks = static_cast<int>(bs.blocks.size());
   CellSums total;

@@ -14,10 +14,17 @@
 namespace drumcal::pept {
 namespace {
 
+/// Upper end of drum.rpm: far above any drum experiment, and it keeps one revolution (the default
+/// bootstrap block) long enough that a recording is not cut into millions of blocks.
+constexpr double kMaxHeaderRpm = 1000.0;
+
 int line_of(const toml::node* n) { return n ? static_cast<int>(n->source().begin.line) : 0; }
 
 double number(const toml::node& n, const std::string& file, const std::string& key) {
-  if (auto v = n.value<double>()) return *v;
+  if (auto v = n.value<double>()) {
+    if (!std::isfinite(*v)) throw_input_error(file, line_of(&n), key, "must be a finite number");
+    return *v;
+  }
   throw_input_error(file, line_of(&n), key, "must be a number");
 }
 
@@ -52,9 +59,17 @@ double DrumHeader::omega() const {
 }
 
 DrumHeader read_drum_header(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(input_location(path, 0, "") + ": cannot open drum header");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return parse_drum_header(ss.str(), path);
+}
+
+DrumHeader parse_drum_header(const std::string& text, const std::string& path) {
   toml::table root;
   try {
-    root = toml::parse_file(path);
+    root = toml::parse(text, path);
   } catch (const toml::parse_error& e) {
     throw InputError(input_location(path, static_cast<int>(e.source().begin.line), "") +
                      ": cannot read drum header: " + std::string(e.description()));
@@ -107,7 +122,13 @@ void validate_header(const DrumHeader& h, const std::string& where) {
   if (!(h.rpm > 0)) throw InputError(where + ": key 'drum.rpm': missing or not > 0 (give it in the header or --rpm)");
   if (!(h.alpha_bulk > 0 && h.alpha_bulk < 1))
     throw InputError(where + ": key 'drum.alpha_bulk': must be in (0, 1)");
-  if (h.axis.norm() == 0) throw InputError(where + ": key 'drum.axis': must not be zero");
+  if (!(h.rpm <= kMaxHeaderRpm))
+    throw InputError(where + ": key 'drum.rpm': " + std::to_string(h.rpm) +
+                     " rpm is outside the allowed range (0, " + std::to_string(int(kMaxHeaderRpm)) + "] rpm");
+  if (!(h.axis.norm() > 0 && std::isfinite(h.axis.norm())))
+    throw InputError(where + ": key 'drum.axis': must be a non-zero vector of finite length");
+  if (!(h.up.norm() > 0 && std::isfinite(h.up.norm())))
+    throw InputError(where + ": key 'drum.up': must be a non-zero vector of finite length");
   const Eigen::Vector3d a = h.axis.normalized();
   if ((h.up - h.up.dot(a) * a).norm() < 1e-6 * std::max(1e-300, h.up.norm()))
     throw InputError(where + ": key 'drum.up': must not be parallel to drum.axis");

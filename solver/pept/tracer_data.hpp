@@ -46,6 +46,8 @@ struct DrumHeader {
 /// Reads a header file; keys not given keep their defaults. Throws InputError naming the file,
 /// line and key for unknown keys or values out of range.
 DrumHeader read_drum_header(const std::string& path);
+/// Same, from the text of a header file; `path` names it in messages.
+DrumHeader parse_drum_header(const std::string& text, const std::string& path);
 /// Checks a complete header (units declared, radius > 0, rpm > 0, axis not parallel to up,
 /// alpha_bulk in (0, 1)); throws InputError naming `where` (the header file or "command line").
 void validate_header(const DrumHeader& h, const std::string& where);

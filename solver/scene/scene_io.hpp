@@ -31,6 +31,10 @@ namespace drumcal {
 /// enum keys), then the speed-dependent table for the final operation.rpm, then validate_scene.
 Scene load_scene(const std::string& path, const std::vector<std::string>& sets = {});
 
+/// As load_scene, from the text of a scene file (no --set overrides): `name` names it in
+/// messages and its folder resolves `base`. For the fuzz targets (fuzz/) and tests.
+Scene parse_scene_string(const std::string& text, const std::string& name);
+
 /// Sets one key from text, with the same checks as the file (type, range, enum). `source` names
 /// the origin in messages (e.g. "--set" or "fit parameter"). Setting operation.rpm re-applies the
 /// scene's [speed_dependent] table (an rpm it does not list is an error); setting a key that the

@@ -153,8 +153,20 @@ toml::table parse_toml_file(const std::string& file) {
   }
 }
 
-// Reads `file` and its base chain into `flat`, base first so that the child's keys win.
-void read_chain(const std::string& file, std::vector<std::string>& chain, Flat& flat) {
+toml::table parse_toml_text(const std::string& text, const std::string& file) {
+  try {
+    return toml::parse(text, file);
+  } catch (const toml::parse_error& e) {
+    const auto& b = e.source().begin;
+    throw InputError(file + ":" + std::to_string(b.line) + ":" + std::to_string(b.column) +
+                     ": TOML syntax error: " + std::string(e.description()));
+  }
+}
+
+// Reads `file` (or, when `text` is given, that text under the name `file`) and its base chain
+// into `flat`, base first so that the child's keys win.
+void read_chain(const std::string& file, std::vector<std::string>& chain, Flat& flat,
+                const std::string* text = nullptr) {
   std::error_code ec;
   const std::string canon = fs::weakly_canonical(fs::path(file), ec).string();
   for (const auto& c : chain) {
@@ -165,7 +177,7 @@ void read_chain(const std::string& file, std::vector<std::string>& chain, Flat& 
     }
   }
   chain.push_back(canon);
-  const toml::table t = parse_toml_file(file);
+  const toml::table t = text ? parse_toml_text(*text, file) : parse_toml_file(file);
   if (const toml::node* b = t.get("base")) {
     const auto base = b->as_string();
     if (!base)
@@ -207,12 +219,10 @@ void apply_override_impl(Scene& scene, const KeyInfo& key, const std::string& va
   assign_key(scene, key, v, source);
 }
 
-Scene load_scene(const std::string& path, const std::vector<std::string>& sets) {
-  if (!fs::is_regular_file(path)) throw InputError("scene file '" + path + "' not found");
-  Flat flat;
-  std::vector<std::string> chain;
-  read_chain(path, chain, flat);
+namespace {
 
+// The flattened chain as a Scene: keys, [speed_dependent] table, --set overrides, validation.
+Scene build_scene(const Flat& flat, const std::string& path, const std::vector<std::string>& sets) {
   Scene s;
   s.source_file = path;
   for (const auto& [key, e] : flat.keys) {
@@ -262,6 +272,23 @@ Scene load_scene(const std::string& path, const std::vector<std::string>& sets) 
   apply_speed_dependent(s);
   validate_scene(s, path);
   return s;
+}
+
+}  // namespace
+
+Scene load_scene(const std::string& path, const std::vector<std::string>& sets) {
+  if (!fs::is_regular_file(path)) throw InputError("scene file '" + path + "' not found");
+  Flat flat;
+  std::vector<std::string> chain;
+  read_chain(path, chain, flat);
+  return build_scene(flat, path, sets);
+}
+
+Scene parse_scene_string(const std::string& text, const std::string& name) {
+  Flat flat;
+  std::vector<std::string> chain;
+  read_chain(name, chain, flat, &text);
+  return build_scene(flat, name, {});
 }
 
 }  // namespace drumcal

@@ -1,0 +1,75 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer targets of the input parsers (fuzz/, -DDRUMCAL_FUZZ=ON, clang with
+# AddressSanitizer and UndefinedBehaviorSanitizer) in their own build folder and runs each for a
+# bounded time, one job at a time. Seeds: the shipped experiments/ files (and tests/data/scenes
+# for the scene parser). Crashes go to OUT/crashes/<target>/, logs to OUT/logs/, the grown corpus
+# to OUT/corpus/<target>/ (reused by the next run). Prints a summary table; exit status 1 if any
+# target found a crash.
+#
+#   scripts/fuzz.sh [SECONDS_PER_TARGET] [TARGET...]     (default 60 s; all targets)
+#   env: BUILD_DIR (default build-fuzz-clang), OUT (default out/fuzz), JOBS (build, default 1)
+#
+# Replay a finding: build-fuzz-clang/fuzz/fuzz_<target> out/fuzz/crashes/<target>/crash-...
+set -euo pipefail
+here=$(cd "$(dirname "$0")/.." && pwd)
+secs=${1:-60}
+shift || true
+targets=("$@")
+[ ${#targets[@]} -eq 0 ] && targets=(scene targets fit_spec study_spec drum_header)
+build=${BUILD_DIR:-$here/build-fuzz-clang}
+out=${OUT:-$here/out/fuzz}
+jobs=${JOBS:-1}
+case $secs in ''|*[!0-9]*) echo "fuzz.sh: SECONDS_PER_TARGET must be a whole number, got '$secs'" >&2; exit 2;; esac
+
+cmake -S "$here" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCMAKE_CXX_COMPILER=/usr/bin/clang++ -DDRUMCAL_FUZZ=ON -DDRUMCAL_BUILD_TESTS=OFF >/dev/null
+bt=()
+for t in "${targets[@]}"; do bt+=(--target "fuzz_$t"); done
+cmake --build "$build" -j "$jobs" "${bt[@]}"
+
+seeds_of() {
+  case $1 in
+    scene) ls "$here"/experiments/study/*.toml "$here"/tests/data/scenes/*.toml ;;
+    targets) ls "$here"/experiments/targets/*.toml ;;
+    fit_spec) ls "$here"/experiments/fits/*.toml ;;
+    study_spec) ls "$here"/experiments/studies/*.toml ;;
+    drum_header) ls "$here"/experiments/pept/*.toml ;;
+  esac
+}
+
+mkdir -p "$out/logs"
+summary=()
+found=0
+for t in "${targets[@]}"; do
+  corpus="$out/corpus/$t"
+  crashes="$out/crashes/$t"
+  mkdir -p "$corpus" "$crashes"
+  seeds=$(mktemp -d)
+  for f in $(seeds_of "$t"); do cp "$f" "$seeds/"; done
+  log="$out/logs/$t.log"
+  work="$out/logs/$t.work"
+  rm -rf "$work" && mkdir -p "$work"
+  echo "fuzz.sh: fuzz_$t for ${secs} s (log $log)" >&2
+  set +e
+  # -jobs=1: one fuzzing process (the machine is shared; libFuzzer then runs it as a child that
+  # logs to fuzz-0.log in its working folder). -max_len 8192 covers the largest seed; a case
+  # slower than 10 s or above 2 GB counts as a finding. Exit status non-zero on a finding.
+  (cd "$work" && "$build/fuzz/fuzz_$t" -max_total_time="$secs" -jobs=1 -workers=1 -max_len=8192 \
+     -timeout=10 -rss_limit_mb=2048 -artifact_prefix="$crashes/" -print_final_stats=1 \
+     "$corpus" "$seeds") >"$log.driver" 2>&1
+  rc=$?
+  set -e
+  rm -rf "$seeds"
+  cat "$log.driver" "$work"/fuzz-*.log >"$log" 2>/dev/null || true
+  rm -rf "$work" "$log.driver"
+  execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | tail -1 | grep -o '[0-9]*$' || true)
+  cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 | grep -o '[0-9]*$' || true)
+  n_crash=$(find "$crashes" -type f | wc -l)
+  [ "$rc" -ne 0 ] || [ "$n_crash" -gt 0 ] && found=1
+  summary+=("$(printf '%-12s %6s s  %10s execs  cov %6s  corpus %5s  exit %3s  findings %s' \
+    "$t" "$secs" "${execs:-?}" "${cov:-?}" "$(ls "$corpus" | wc -l)" "$rc" "$n_crash")")
+done
+echo
+echo "fuzz.sh summary (crashes in $out/crashes/<target>/, logs in $out/logs/):"
+for s in "${summary[@]}"; do echo "  $s"; done
+exit $found
