@@ -34,8 +34,16 @@ double theta_floored(double theta, double theta_min) { return std::max(theta, th
 
 ValueSlope plastic_pressure(double alpha, double p_pl, double alpha_pl, double alpha_max, double n) {
   if (!(alpha > alpha_pl) || p_pl <= 0.0) return {0.0, 0.0};
-  const double x = (alpha - alpha_pl) / (alpha_max - alpha_pl);
-  return {p_pl * std::pow(x, n), p_pl * n * std::pow(x, n - 1.0) / (alpha_max - alpha_pl)};
+  const double w = alpha_max - alpha_pl;
+  // y = x / (1 - x), x = (alpha - alpha_pl) / w; continued linearly above x_c = 1 - 1e-6 so that
+  // the function stays finite (the solver keeps alpha below alpha_max by damping, never there)
+  const double xc = 1.0 - 1e-6;
+  const double x = std::min((alpha - alpha_pl) / w, xc);
+  const double y = x / (1.0 - x);
+  const double p = p_pl * std::pow(y, n);
+  const double dp = p_pl * n * std::pow(y, n - 1.0) / ((1.0 - x) * (1.0 - x)) / w;
+  const double xr = (alpha - alpha_pl) / w;
+  return xr <= xc ? ValueSlope{p, dp} : ValueSlope{p + dp * w * (xr - xc), dp};
 }
 
 double solids_pressure(double alpha, double rho, double e, double g0, double theta) {

@@ -30,13 +30,14 @@ ValueSlope g0_ogawa_regularised(double alpha, double alpha_max, double ratio);
 double theta_floored(double theta, double theta_min);
 
 /// Regularisation `numerics.regularisation.plastic_*`: a plastic packing pressure
-///   p_pl = P_pl ((alpha - alpha_pl) / (alpha_max - alpha_pl))^n  for alpha > alpha_pl, else 0,
+///   p_pl = P_pl (x / (1 - x))^n,  x = (alpha - alpha_pl) / (alpha_max - alpha_pl), for alpha > alpha_pl,
+/// else 0; it diverges at alpha_max (continued linearly above x = 1 - 1e-6 to stay finite),
 /// added to the granular pressure. Why: in the passive bed Theta falls to its floor, and Eq. (17)
 /// can then carry the bed's weight (~1 kPa here) only with g0 ~ 3000, i.e. alpha within 0.1 % of
 /// alpha_max, where dp_s/dalpha ~ 1e8 Pa and the bed's support depends on the Theta floor. A
 /// Theta-independent pressure rising steeply above alpha_pl is what established codes add for
 /// the same reason (MFiX's plastic P* = 1e25 (alpha_s - alpha*)^10, Fluent's packing limit); with
-/// it the bed carries its weight at alpha ~ alpha_pl + 0.01 and p_s is the lithostatic load, as
+/// it the bed carries its weight at alpha ~ alpha_pl + 0.007 and p_s is the lithostatic load, as
 /// in the study's model. P_pl = 0 recovers Eq. (17) alone. [Pa]
 ValueSlope plastic_pressure(double alpha, double p_pl, double alpha_pl, double alpha_max, double n);
 

@@ -713,7 +713,7 @@ void TwoFluidSolver::predict_momentum(bool solids, double dt, const FlowField& o
 }
 
 void TwoFluidSolver::solve_pressure(const std::vector<double>& phi0_s, const std::vector<double>& phi0_g,
-                                    const std::vector<double>& rAUf_s, const std::vector<double>& rAUf_g) {
+                                    const std::vector<double>& Dsp, const std::vector<double>& Dgp) {
   const double t0 = now_s();
   const int n = mesh_.num_cells();
   FixedPatternAssembler& as = ls_->p_asm;
@@ -726,7 +726,7 @@ void TwoFluidSolver::solve_pressure(const std::vector<double>& phi0_s, const std
     const int P = fc.owner, N = fc.neighbour;
     if (N < 0) continue;
     const double a_s = alpha_face_[fi], a_g = 1.0 - a_s;
-    const double L = (a_s * a_s * rAUf_s[fi] + a_g * a_g * rAUf_g[fi]) * fc.length / fc.dist;
+    const double L = (a_s * Dsp[fi] + a_g * Dgp[fi]) * fc.length / fc.dist;
     const double q = a_s * phi0_s[fi] + a_g * phi0_g[fi];
     add(P, P, L);
     add(P, N, -L);
@@ -761,70 +761,109 @@ void TwoFluidSolver::solve_pressure(const std::vector<double>& phi0_s, const std
       continue;
     }
     const double dpdn = (f_.p[N] - f_.p[P]) / fc.dist * fc.length;
-    phi_s_[fi] = phi0_s[fi] - rAUf_s[fi] * alpha_face_[fi] * dpdn;
-    phi_g_[fi] = phi0_g[fi] - rAUf_g[fi] * (1.0 - alpha_face_[fi]) * dpdn;
+    phi_s_[fi] = phi0_s[fi] - Dsp[fi] * dpdn;
+    phi_g_[fi] = phi0_g[fi] - Dgp[fi] * dpdn;
   }
   times_.pressure += now_s() - t0;
 }
 
-bool TwoFluidSolver::solve_alpha(double dt, const FlowField& old, const std::vector<double>& rAUf_s) {
-  // Solids continuity (Eq. 2) with the solids pressure implicit: phi_s already carries
-  // -rAU_f dp_s/dn at the current alpha; p_s^new = p_s + c_s (alpha^new - alpha) adds
-  // -D_f (alpha_N - alpha_P)^new + D_f (alpha_N - alpha_P), D_f = rAU_f c_s,f A / d >= 0. The
-  // explicit part joins the advecting flux phi_rest (implicit first-order upwind alpha), the
-  // implicit part is a diffusion of alpha with the lagged face alpha (the denser side): an
-  // M-matrix with column sums V/dt, so alpha >= 0 and sum alpha V is conserved to round-off.
+ktgf::ValueSlope TwoFluidSolver::solids_pressure_at(int c, double alpha) const {
+  // p_s(alpha) of cell c at its current Theta: Eq. (17) + the plastic packing pressure + the
+  // frictional model's pressure (Eq. 23 for johnson_jackson); the slope is d/dalpha at fixed Theta.
+  const auto& P = scene_.particles;
+  const auto& reg = scene_.numerics.regularisation;
+  const double a = std::max(alpha, 0.0), th = cell_[c].theta;
+  const ktgf::ValueSlope g0 = ktgf::g0_ogawa_regularised(a, P.alpha_max, reg.g0_alpha_ratio);
+  const ktgf::ValueSlope pl = ktgf::plastic_pressure(a, reg.plastic_pressure_pa, reg.plastic_onset, P.alpha_max,
+                                                     reg.plastic_exponent);
+  const double p_kin = ktgf::solids_pressure(a, P.density_kgm3, P.restitution, g0.value, th) + pl.value;
+  const double c_kin =
+      ktgf::dsolids_pressure_dalpha(a, P.density_kgm3, P.restitution, g0.value, g0.slope, th) + pl.slope;
+  const FrictionalStress fr = friction_->evaluate({a, p_kin, reg.i2d_floor_s2});
+  return {p_kin + fr.p_fr, c_kin + fr.dp_fr_dalpha};
+}
+
+bool TwoFluidSolver::solve_alpha(double dt, const FlowField& old, const std::vector<double>& Dsps) {
+  // Solids continuity (Eq. 2) with the solids pressure implicit and nonlinear. The face velocity
+  // flux is phi_s = phi_rest - G (p_s,N - p_s,P), G = rAU_f A / d, with phi_rest the flux
+  // without its solids-pressure part. Newton on p_s(alpha) (fixed Theta): at each iterate a_k,
+  // p_s(a) ~ p_k + c_k (a - a_k); the constant part joins the advecting flux (implicit
+  // first-order upwind alpha), the linear part -G aD (c_N a_N - c_P a_P) (aD = the denser side's
+  // alpha, lagged) adds c_P G aD >= 0 on the diagonal and -c_N G aD <= 0 off it. Both parts keep
+  // an M-matrix whose columns sum to V/dt: each Newton solve gives alpha >= 0 and conserves
+  // sum alpha V to round-off; the Newton update is damped so that no cell reaches alpha_max (a
+  // convex combination of two conservative, non-negative states is both). The packing limit is
+  // thus kept by the implicit, diverging plastic pressure, not by clipping.
   const double t0 = now_s();
-  const int n = mesh_.num_cells();
-  FixedPatternAssembler& as = ls_->alpha_asm;
-  as.begin(n, n);
-  Eigen::VectorXd rhs(n);
-  for (int c = 0; c < n; ++c) {
-    as.add(c, c, mesh_.area(c) / dt);
-    rhs[c] = mesh_.area(c) / dt * old.alpha_s[c];
-  }
-  std::vector<double> D(mesh_.num_faces(), 0.0), rest(mesh_.num_faces(), 0.0);
-  for (int fi = 0; fi < mesh_.num_faces(); ++fi) {
+  const int n = mesh_.num_cells(), nf = mesh_.num_faces();
+  const double amax = scene_.particles.alpha_max;
+  // damping limit: x = 0.9 of the plastic range (p_pl = 81 P_pl there with n = 2): far beyond any
+  // load the drum produces (~1e3 Pa), and p_s stays finite enough for the next predictor
+  const double a_lim = amax - 0.1 * (amax - scene_.numerics.regularisation.plastic_onset);
+  std::vector<double> G(nf, 0.0), aD(nf, 0.0), rest0(nf, 0.0), rest(nf, 0.0);
+  for (int fi = 0; fi < nf; ++fi) {
     const Face& fc = mesh_.face(fi);
     const int P = fc.owner, N = fc.neighbour;
     if (N < 0) continue;
-    const double aP = std::max(f_.alpha_s[P], 0.0), aN = std::max(f_.alpha_s[N], 0.0);
-    const double cf = 0.5 * (cell_[P].c_s + cell_[N].c_s);
-    D[fi] = rAUf_s[fi] * std::max(cf, 0.0) * fc.length / fc.dist;
-    rest[fi] = phi_s_[fi] + D[fi] * (aN - aP);
-    // upwind advection r alpha_up and the diffusion aD (alpha_P - alpha_N); all four entries
-    // every time (fixed pattern)
-    const double rp = std::max(rest[fi], 0.0), rn = std::min(rest[fi], 0.0);
-    const double aD = std::max(aP, aN) * D[fi];
-    as.add(P, P, rp + aD);
-    as.add(P, N, rn - aD);
-    as.add(N, N, -rn + aD);
-    as.add(N, P, -rp - aD);
+    G[fi] = Dsps[fi] * fc.length / fc.dist;
+    aD[fi] = std::max({f_.alpha_s[P], f_.alpha_s[N], 0.0});
+    rest0[fi] = phi_s_[fi] + G[fi] * (cell_[N].p_s - cell_[P].p_s);
   }
-  as.finish();  // (fixed pattern by construction)
-  const Eigen::SparseMatrix<double>& M = as.matrix();
-  const double t1 = now_s();
-  times_.assembly += t1 - t0;
+  Eigen::VectorXd a = f_.alpha_s;
+  std::vector<ktgf::ValueSlope> ps(n);
   auto& lu = ls_->alpha;
-  if (!ls_->alpha_ready) {
-    lu.analyzePattern(M);
-    ls_->alpha_ready = true;
+  FixedPatternAssembler& as = ls_->alpha_asm;
+  const int newton_max = 3;
+  for (int k = 0; k < newton_max; ++k) {
+    for (int c = 0; c < n; ++c) ps[c] = solids_pressure_at(c, a[c]);
+    as.begin(n, n);
+    Eigen::VectorXd rhs(n);
+    for (int c = 0; c < n; ++c) {
+      as.add(c, c, mesh_.area(c) / dt);
+      rhs[c] = mesh_.area(c) / dt * old.alpha_s[c];
+    }
+    for (int fi = 0; fi < nf; ++fi) {
+      const Face& fc = mesh_.face(fi);
+      const int P = fc.owner, N = fc.neighbour;
+      if (N < 0) continue;
+      const double k0P = ps[P].value - ps[P].slope * a[P], k0N = ps[N].value - ps[N].slope * a[N];
+      rest[fi] = rest0[fi] - G[fi] * (k0N - k0P);
+      const double rp = std::max(rest[fi], 0.0), rn = std::min(rest[fi], 0.0);
+      const double gP = G[fi] * aD[fi] * std::max(ps[P].slope, 0.0), gN = G[fi] * aD[fi] * std::max(ps[N].slope, 0.0);
+      // all four entries every time (fixed pattern)
+      as.add(P, P, rp + gP);
+      as.add(P, N, rn - gN);
+      as.add(N, N, -rn + gN);
+      as.add(N, P, -rp - gP);
+    }
+    as.finish();
+    const Eigen::SparseMatrix<double>& M = as.matrix();
+    if (!ls_->alpha_ready) {
+      lu.analyzePattern(M);
+      ls_->alpha_ready = true;
+    }
+    lu.factorize(M);
+    if (lu.info() != Eigen::Success) return false;
+    const Eigen::VectorXd a_new = lu.solve(rhs);
+    double lambda = 1.0, step = 0.0;
+    for (int c = 0; c < n; ++c) {
+      if (a_new[c] > a_lim && a_new[c] > a[c]) lambda = std::min(lambda, (a_lim - a[c]) / (a_new[c] - a[c]));
+      step = std::max(step, std::abs(a_new[c] - a[c]));
+    }
+    lambda = std::max(lambda, 0.0);
+    a += lambda * (a_new - a);
+    if (step < 1e-2 * scene_.numerics.nonlinear_tol * amax) break;
   }
-  lu.factorize(M);
-  const double t2 = now_s();
-  times_.factorisation += t2 - t1;
-  if (lu.info() != Eigen::Success) return false;
-  const Eigen::VectorXd a = lu.solve(rhs);
-  times_.solve += now_s() - t2;
-  for (int fi = 0; fi < mesh_.num_faces(); ++fi) {
+  for (int c = 0; c < n; ++c) ps[c] = solids_pressure_at(c, a[c]);
+  for (int fi = 0; fi < nf; ++fi) {
     const Face& fc = mesh_.face(fi);
     if (fc.neighbour < 0) continue;
-    // the solids velocity flux with the implicit solids-pressure response
-    phi_s_[fi] = rest[fi] - D[fi] * (a[fc.neighbour] - a[fc.owner]);
+    // the solids velocity flux with the implicit solids pressure at the new alpha
+    phi_s_[fi] = rest0[fi] - G[fi] * (ps[fc.neighbour].value - ps[fc.owner].value);
   }
-  // p_s and its slope follow alpha to first order until the next closure update
   for (int c = 0; c < n; ++c) {
-    cell_[c].p_s += cell_[c].c_s * (a[c] - f_.alpha_s[c]);
+    cell_[c].p_s = ps[c].value;
+    cell_[c].c_s = ps[c].slope;
     f_.alpha_s[c] = a[c];
   }
   times_.alpha += now_s() - t0;
@@ -844,7 +883,7 @@ StepReport TwoFluidSolver::advance(double dt) {
     phi_g_ = old_phi_g;
   };
   std::vector<Eigen::Vector2d> HbyA_s, HbyA_g;
-  std::vector<double> A_s, A_g, rAUf_s(nf, 0.0), rAUf_g(nf, 0.0), phi0_s(nf, 0.0), phi0_g(nf, 0.0);
+  std::vector<double> A_s, A_g, Dsp(nf, 0.0), Dgp(nf, 0.0), Dsps(nf, 0.0), phi0_s(nf, 0.0), phi0_g(nf, 0.0);
   std::vector<double> hs(nf, 0.0), hg(nf, 0.0), Fs, Fg;
   double first_change = 0.0;
   for (int it = 1; it <= num.max_nonlinear_iterations; ++it) {
@@ -867,28 +906,35 @@ StepReport TwoFluidSolver::advance(double dt) {
       restore();
       return rep;
     }
-    // momentum interpolation of the face fluxes without the pressure (added in solve_pressure)
+    // Momentum interpolation of the face fluxes: interp(HbyA).n + rAU_f F_f per phase, the drag
+    // partner lagged (in HbyA). (Partial elimination of the drag on the faces, the 2x2 solve of
+    // both phases' balances, was tried: it let the dilute wall cells run away within 0.4 s at
+    // dt = 1e-3 s; to be revisited for large pseudo-time steps.)
     face_forces(true, Fs);
     face_forces(false, Fg);
     for (int fi = 0; fi < nf; ++fi) {
       const Face& fc = mesh_.face(fi);
       const int P = fc.owner, N = fc.neighbour;
       if (N < 0) {
-        hs[fi] = hg[fi] = phi0_s[fi] = phi0_g[fi] = 0.0;
+        hs[fi] = hg[fi] = phi0_s[fi] = phi0_g[fi] = Dsp[fi] = Dgp[fi] = Dsps[fi] = 0.0;
         continue;
       }
       const double w = fc.weight, A = fc.length;
-      rAUf_s[fi] = 1.0 / (w * A_s[P] + (1 - w) * A_s[N]);
-      rAUf_g[fi] = 1.0 / (w * A_g[P] + (1 - w) * A_g[N]);
+      const double rs = 1.0 / (w * A_s[P] + (1 - w) * A_s[N]);
+      const double rg = 1.0 / (w * A_g[P] + (1 - w) * A_g[N]);
       hs[fi] = (w * HbyA_s[P] + (1 - w) * HbyA_s[N]).dot(fc.normal) * A;
       hg[fi] = (w * HbyA_g[P] + (1 - w) * HbyA_g[N]).dot(fc.normal) * A;
       const double dpdn = (f_.p[N] - f_.p[P]) / fc.dist;
+      const double a_s = alpha_face_[fi], a_g = 1.0 - a_s;
       // F without its pressure part
-      phi0_s[fi] = hs[fi] + rAUf_s[fi] * (Fs[fi] + alpha_face_[fi] * dpdn) * A;
-      phi0_g[fi] = hg[fi] + rAUf_g[fi] * (Fg[fi] + (1.0 - alpha_face_[fi]) * dpdn) * A;
+      phi0_s[fi] = hs[fi] + rs * (Fs[fi] + a_s * dpdn) * A;
+      phi0_g[fi] = hg[fi] + rg * (Fg[fi] + a_g * dpdn) * A;
+      Dsp[fi] = rs * a_s;  // d U_s / d(-dp/dn)
+      Dgp[fi] = rg * a_g;  // d U_g / d(-dp/dn)
+      Dsps[fi] = rs;       // d U_s / d(-dp_s/dn)
     }
-    solve_pressure(phi0_s, phi0_g, rAUf_s, rAUf_g);
-    if (!solve_alpha(dt, old, rAUf_s)) {
+    solve_pressure(phi0_s, phi0_g, Dsp, Dgp);
+    if (!solve_alpha(dt, old, Dsps)) {
       rep.ok = false;
       rep.reason = "t = " + std::to_string(time_) + " s: the solids continuity matrix is singular (outer iteration " +
                    std::to_string(it) + ")";

@@ -39,6 +39,7 @@
 #include <Eigen/Sparse>
 
 #include "boundary/wall_model.hpp"
+#include "closures/ktgf.hpp"
 #include "closures/drag.hpp"
 #include "closures/frictional_viscosity.hpp"
 #include "core/flow_field.hpp"
@@ -115,8 +116,10 @@ class TwoFluidSolver {
   /// Cell vectors whose face-normal components fit v_f (least squares over the cell's faces).
   std::vector<Eigen::Vector2d> reconstruct(const std::vector<double>& v) const;
   void solve_pressure(const std::vector<double>& phi0_s, const std::vector<double>& phi0_g,
-                      const std::vector<double>& rAUf_s, const std::vector<double>& rAUf_g);
-  bool solve_alpha(double dt, const FlowField& old, const std::vector<double>& rAUf_s);
+                      const std::vector<double>& Dsp, const std::vector<double>& Dgp);
+  /// p_s and dp_s/dalpha of cell c at alpha, with the cell's current Theta.
+  ktgf::ValueSlope solids_pressure_at(int c, double alpha) const;
+  bool solve_alpha(double dt, const FlowField& old, const std::vector<double>& Dsps);
   void solve_theta_transport(double dt, const FlowField& old);
   void gradients(const Eigen::VectorXd& q, std::vector<Eigen::Vector2d>& g, int kind) const;
   void solids_pressure_gradient();

@@ -109,7 +109,7 @@ struct RegularisationSpec {
   double theta_max_m2s2 = 0.1;  ///< cap on the algebraic Theta [m2 s-2]
   double plastic_pressure_pa = 1e5;
   double plastic_onset = 0.6;     ///< alpha_pl, must be < alpha_max
-  double plastic_exponent = 4.0;  ///< n
+  double plastic_exponent = 2.0;  ///< n
 };
 
 struct NumericsSpec {

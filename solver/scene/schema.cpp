@@ -258,9 +258,9 @@ std::vector<KeyInfo> build_keys() {
   k.push_back(float_key("numerics.regularisation.plastic_pressure_pa",
                         DRUMCAL_MEMBER(numerics.regularisation.plastic_pressure_pa), "Pa",
                         nonnegative,
-                        "plastic packing pressure P_pl ((alpha-alpha_pl)/(alpha_max-alpha_pl))^n "
-                        "added to p_s above alpha_pl (carries the bed's weight when Theta -> "
-                        "Theta_min); 0 = off, pure KTGF"));
+                        "plastic packing pressure P_pl (x/(1-x))^n, x = (alpha-alpha_pl)/(alpha_max-"
+                        "alpha_pl), added to p_s above alpha_pl; diverges at alpha_max and carries the "
+                        "bed's weight when Theta -> Theta_min; 0 = off, pure KTGF"));
   k.push_back(float_key("numerics.regularisation.plastic_onset",
                         DRUMCAL_MEMBER(numerics.regularisation.plastic_onset), "-", open01,
                         "alpha_pl, onset of the plastic packing pressure; must be < alpha_max"));
