@@ -220,9 +220,10 @@ void register_fit(CLI::App& app) {
                 "run the fit with each optimizer of --optimizers and compare them");
   cmd->add_option("--optimizers", cli->optimizers, "comma-separated list for --compare")
       ->capture_default_str();
-  cmd->add_option("--threads", cli->threads, "override the spec's threads");
+  cmd->add_option("--threads", cli->threads, "override the spec's threads")->check(CLI::Range(1, 1024));
   cmd->add_option("--max-evaluations", cli->max_evaluations,
-                  "override [optimizer].max_evaluations (parameter points)");
+                  "override [optimizer].max_evaluations (parameter points)")
+      ->check(CLI::Range(1, 100000000));
   cmd->add_flag("--quiet", cli->quiet, "no progress line");
   cmd->callback([cli] { run(*cli); });
 }

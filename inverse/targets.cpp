@@ -166,7 +166,7 @@ void validate_profile(const std::vector<ProfileTarget>& prof, const std::string&
     const std::string at = " (point " + std::to_string(i + 1) + ")";
     if (!(p.r_over_R >= 0.0 && p.r_over_R <= 1.0))
       throw_input_error(file, line, key,
-           "r_over_R = " + num(p.r_over_R) + " is outside the allowed range [0, 1]" + at);
+           "r_over_R = " + num(p.r_over_R) + " is outside [0, 1], the allowed range of r/R" + at);
     if (!(p.sigma > 0.0))
       throw_input_error(file, line, key,
            "sigma = " + num(p.sigma) + " must be > 0 (allowed: (0, inf) m/s)" + at);

@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets of the input parsers (fuzz/, -DDRUMCAL_FUZZ=ON, clang with
 # AddressSanitizer and UndefinedBehaviorSanitizer) in their own build folder and runs each for a
-# bounded time, one job at a time. Seeds: the shipped experiments/ files (and tests/data/scenes
-# for the scene parser). Crashes go to OUT/crashes/<target>/, logs to OUT/logs/, the grown corpus
-# to OUT/corpus/<target>/ (reused by the next run). Prints a summary table; exit status 1 if any
-# target found a crash.
+# bounded time, one job at a time. Seeds: the shipped experiments/ files and the bad-input files
+# of tests/data/. Crashes go to OUT/crashes/<target>/, logs to OUT/logs/, the grown corpus
+# to OUT/corpus/<target>/ (reused by the next run); dictionary fuzz/drumcal.dict (key names).
+# Prints a summary table; exit status 1 if any target found a crash.
 #
 #   scripts/fuzz.sh [SECONDS_PER_TARGET] [TARGET...]     (default 60 s; all targets)
 #   env: BUILD_DIR (default build-fuzz-clang), OUT (default out/fuzz), JOBS (build, default 1)
@@ -30,10 +30,10 @@ cmake --build "$build" -j "$jobs" "${bt[@]}"
 seeds_of() {
   case $1 in
     scene) ls "$here"/experiments/study/*.toml "$here"/tests/data/scenes/*.toml ;;
-    targets) ls "$here"/experiments/targets/*.toml ;;
-    fit_spec) ls "$here"/experiments/fits/*.toml ;;
-    study_spec) ls "$here"/experiments/studies/*.toml ;;
-    drum_header) ls "$here"/experiments/pept/*.toml ;;
+    targets) ls "$here"/experiments/targets/*.toml "$here"/tests/data/targets/*.toml ;;
+    fit_spec) ls "$here"/experiments/fits/*.toml "$here"/tests/data/fits/*.toml ;;
+    study_spec) ls "$here"/experiments/studies/*.toml "$here"/tests/data/studies/*.toml ;;
+    drum_header) ls "$here"/experiments/pept/*.toml "$here"/tests/data/pept/*.toml ;;
   esac
 }
 
@@ -56,7 +56,7 @@ for t in "${targets[@]}"; do
   # slower than 10 s or above 2 GB counts as a finding. Exit status non-zero on a finding.
   (cd "$work" && "$build/fuzz/fuzz_$t" -max_total_time="$secs" -jobs=1 -workers=1 -max_len=8192 \
      -timeout=10 -rss_limit_mb=2048 -artifact_prefix="$crashes/" -print_final_stats=1 \
-     "$corpus" "$seeds") >"$log.driver" 2>&1
+     -dict="$here/fuzz/drumcal.dict" "$corpus" "$seeds") >"$log.driver" 2>&1
   rc=$?
   set -e
   rm -rf "$seeds"

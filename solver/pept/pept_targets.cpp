@@ -82,6 +82,9 @@ SpeedTargets build_speed_targets(const std::vector<std::string>& files, const Dr
   if (!std::isfinite(st.block_s))
     throw InputError("--block-s: must be a finite time (<= 0: one revolution), got " + num(st.block_s));
   if (st.bootstrap < 0) throw InputError("--bootstrap: must be >= 0");
+  if (st.spec.profile_points < 2 || st.spec.profile_points > 100000)
+    throw InputError("--profile-points: " + std::to_string(st.spec.profile_points) +
+                     " is outside the allowed range [2, 100000]");
   TargetsSettings st_copy = st;
   if (!(st_copy.options.wall_margin_m > 0)) st_copy.options.wall_margin_m = std::max(3e-3, st.cell_size_m);
   return build_speed_targets_impl(files, header, st_copy, progress);

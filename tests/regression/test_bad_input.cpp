@@ -15,7 +15,10 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <stdexcept>
 #include <vector>
+
+#include "output/atomic_file.hpp"
 
 namespace fs = std::filesystem;
 
@@ -262,4 +265,35 @@ TEST_F(BadInput, UnwritableOutputFolderForFitEnsembleAndTargets) {
   EXPECT_NE(o.err.find("--out: cannot create output folder '" + out.string() + "'"), std::string::npos) << o.err;
 
   EXPECT_EQ(files_below(dir_).size(), 1u);  // the blocker only
+}
+
+// The writer every output goes through (solver/output/atomic_file.hpp): an error raised while
+// writing leaves neither the file nor its temporary, and an existing result stays as it was.
+TEST_F(BadInput, AnErrorWhileWritingLeavesNoPartialFile) {
+  const fs::path f = dir_ / "result.json";
+  EXPECT_THROW(drumcal::write_file_atomically(f.string(),
+                                              [](std::ostream& o) {
+                                                o << "{\"half\": ";
+                                                throw std::runtime_error("failed midway");
+                                              }),
+               std::runtime_error);
+  EXPECT_TRUE(files_below(dir_).empty());
+
+  drumcal::write_text_atomically(f.string(), "{\"complete\": true}\n");
+  EXPECT_THROW(drumcal::write_file_atomically(f.string(),
+                                              [](std::ostream& o) {
+                                                o << "{\"replacement\": ";
+                                                throw std::runtime_error("failed midway");
+                                              }),
+               std::runtime_error);
+  std::ifstream in(f);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  EXPECT_EQ(ss.str(), "{\"complete\": true}\n");  // the old result, whole
+  EXPECT_EQ(files_below(dir_).size(), 1u);        // and no *.tmp.* beside it
+
+  const fs::path into_file = blocker() / "result.json";
+  EXPECT_THROW(drumcal::write_text_atomically(into_file.string(), "x"), std::runtime_error);
+  EXPECT_THROW(drumcal::ensure_writable_directory((blocker() / "out").string()), std::runtime_error);
+  EXPECT_EQ(files_below(dir_).size(), 2u);  // result.json and the blocker
 }
