@@ -2,6 +2,7 @@
 // failing run that reports status "failed" with a reason and a non-zero exit.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -46,14 +47,21 @@ TEST(RunCli, ShortRunWritesResultProfileFieldsAndPictures) {
 TEST(RunCli, FailedRunSaysWhyAndExitsNonZero) {
   const fs::path out = fs::temp_directory_path() / "drumcal_test_run_fail";
   fs::remove_all(out);
-  const int rc = run(kScene + kShort + " --set numerics.max_nonlinear_iterations=1" +
-                     " --set numerics.nonlinear_tol=1e-14 --out " + out.string());
+  // The algebraic Theta without its two regularisations (dilute cut -> 0, cap -> inf) diverges at
+  // t ~ 0.026 s at 20 rpm, 10 mm, at every dt down to dt/64 (see test_solver_basics.cpp,
+  // diverging_scene; the suggested pure KTGF, plastic_pressure_pa=0 theta_min=1e-8, runs ok now).
+  const auto t0 = std::chrono::steady_clock::now();
+  const int rc = run(kScene + " --set numerics.cell_size_m=0.01 --set numerics.end_time_s=0.2"
+                     " --set numerics.average_revolutions=0.01 --set numerics.regularisation.theta_dilute_alpha=1e-9"
+                     " --set numerics.regularisation.theta_max_m2s2=1e6 --out " + out.string());
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 20.0);  // quickly
   EXPECT_EQ(rc, 3);
   std::ifstream in(out / "result.json");
   ASSERT_TRUE(in.good());
   const auto j = nlohmann::json::parse(in);
   EXPECT_EQ(j["status"], "failed");
-  EXPECT_NE(j["reason"].get<std::string>().find("t = "), std::string::npos);
+  EXPECT_NE(j["reason"].get<std::string>().find("t = "), std::string::npos) << j["reason"];
+  EXPECT_LT(j["steps"].get<long>(), 200);
   EXPECT_FALSE(fs::exists(out / "field_last.vtu"));  // no fields from a failed run
   fs::remove_all(out);
 }

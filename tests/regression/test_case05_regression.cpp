@@ -1,0 +1,47 @@
+// Regression: a short coarse run of the study's case 05 at 20 rpm (issue 3, "A short coarse
+// regression run of case 05 at 20 rpm"). Status, mass and bounds are exact requirements; the
+// angle of repose and the active layer are compared with a recorded baseline, so that a change of
+// the solver that moves them is noticed (and the baseline re-recorded on purpose, with a note).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include "core/simulation.hpp"
+#include "scene/scene_io.hpp"
+
+using namespace drumcal;
+
+TEST(Case05Regression, CoarseShortRunAt20RpmMatchesTheBaseline) {
+  const std::string file = std::string(DRUMCAL_SOURCE_ROOT) + "/experiments/study/case05.toml";
+  // 10 mm grid (161 cells), dt 1e-3 s, 0.5 s simulated (1/6 revolution), diagnostics on the
+  // average over the last 0.05 revolution (0.15 s).
+  const Scene s = load_scene(file, {"operation.rpm=20", "numerics.cell_size_m=0.01", "numerics.end_time_s=0.5",
+                                    "numerics.average_revolutions=0.05"});
+  const RunResult r = run_transient(s);
+  std::printf("[case05] status %s, angle %.4f deg, active layer %.5f m, mass error %.3e, alpha [%.3e, %.5f], "
+              "steps %ld, rejected %ld, outer iterations %ld, max |u_s| %.3f m/s, wall %.2f s\n",
+              r.ok ? "ok" : r.reason.c_str(), r.diagnostics.surface.angle_deg, r.diagnostics.active_layer.thickness_m,
+              r.mass_error_rel, r.alpha_min, r.alpha_max, r.steps, r.rejected_steps, r.picard_iterations, r.speed_max,
+              r.wall_time_s);
+  ASSERT_TRUE(r.ok) << r.reason;
+  EXPECT_EQ(r.cells, 161);
+  EXPECT_EQ(r.steps, 500);
+  EXPECT_LT(std::abs(r.mass_error_rel), 1e-12);
+  EXPECT_GE(r.alpha_min, 0.0);
+  EXPECT_LT(r.alpha_max, s.particles.alpha_max);
+  ASSERT_TRUE(r.diagnostics.surface.ok) << r.diagnostics.surface.reason;
+  ASSERT_TRUE(r.diagnostics.active_layer.ok) << r.diagnostics.active_layer.reason;
+  // Baseline recorded 2026-12-14 (session 2) with the segregated solver of commit 5e55b64 and
+  // experiments/study/base.toml with max_nonlinear_iterations = 3, nonlinear_tol = 1e-3:
+  // `drumcal run experiments/study/case05.toml --set numerics.cell_size_m=0.01
+  //  --set numerics.end_time_s=0.5 --set numerics.average_revolutions=0.05` gave
+  // angle_of_repose_deg 8.33606, active_layer_thickness_m 0.0186314 (500 steps, 1500 outer
+  // iterations, no rejected step). Tolerances: 0.75 deg and 3 mm (0.3 of a 10 mm cell) — well
+  // above round-off, below what a model or discretisation change typically moves at this grid.
+  // This run is 1/6 revolution into the start-up from a flat bed, so the values are NOT physical
+  // results (the bed has not reached its dynamic angle), only a fingerprint of the solver.
+  EXPECT_NEAR(r.diagnostics.surface.angle_deg, 8.33606, 0.75);
+  EXPECT_NEAR(r.diagnostics.active_layer.thickness_m, 0.0186314, 3e-3);
+}
