@@ -3,6 +3,7 @@
 /// runs, on one process or under mpirun. See uq/ensemble_mpi.hpp and uq/study_spec.hpp.
 #include <CLI/CLI.hpp>
 
+#include <cstdlib>
 #include <memory>
 #include <string>
 
@@ -87,6 +88,18 @@ void register_ensemble(CLI::App& app) {
       }
       return uq::make_analytic_model(spec);
     };
+    // The study's input checks once before MPI starts (as run_ensemble's own first step does on
+    // every rank): bad input is reported at once, without the MPI start-up. Under mpirun only
+    // rank 0 (Open MPI's OMPI_COMM_WORLD_RANK) prints it; the others exit with the same status.
+    try {
+      const uq::StudySpec spec = uq::load_study(*study);
+      const auto model = factory(spec);
+      (void)uq::resolve_inputs(spec, model->parameter_keys());
+    } catch (const InputError&) {
+      const char* rank = std::getenv("OMPI_COMM_WORLD_RANK");
+      if (rank && std::string(rank) != "0") throw CLI::RuntimeError(2);
+      throw;
+    }
     try {
       uq::run_ensemble(*study, *opt, factory);
     } catch (const uq::SilentExit& e) {

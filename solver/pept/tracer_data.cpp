@@ -122,9 +122,12 @@ void validate_header(const DrumHeader& h, const std::string& where) {
   if (!(h.rpm > 0)) throw InputError(where + ": key 'drum.rpm': missing or not > 0 (give it in the header or --rpm)");
   if (!(h.alpha_bulk > 0 && h.alpha_bulk < 1))
     throw InputError(where + ": key 'drum.alpha_bulk': must be in (0, 1)");
-  if (!(h.rpm <= kMaxHeaderRpm))
-    throw InputError(where + ": key 'drum.rpm': " + std::to_string(h.rpm) +
-                     " rpm is outside the allowed range (0, " + std::to_string(int(kMaxHeaderRpm)) + "] rpm");
+  if (!(h.rpm <= kMaxHeaderRpm)) {
+    std::ostringstream os;
+    os << where << ": key 'drum.rpm': " << h.rpm << " rpm is outside the allowed range (0, "
+       << kMaxHeaderRpm << "] rpm";
+    throw InputError(os.str());
+  }
   if (!(h.axis.norm() > 0 && std::isfinite(h.axis.norm())))
     throw InputError(where + ": key 'drum.axis': must be a non-zero vector of finite length");
   if (!(h.up.norm() > 0 && std::isfinite(h.up.norm())))

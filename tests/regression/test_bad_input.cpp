@@ -5,6 +5,7 @@
 // temporary "*.tmp.*" file is left. Every case fails while parsing, before any forward run, so
 // each takes well under a second. The scene parser's messages are checked in detail by
 // tests/unit/test_scene.cpp; here the scenes only check the command's exit and its output folder.
+// The last test checks the atomic writer itself: an error while writing leaves no partial file.
 #include <gtest/gtest.h>
 
 #include <sys/wait.h>
