@@ -13,7 +13,7 @@ namespace drumcal::app {
 
 void register_run(CLI::App& app) {
   struct Opts {
-    std::string scene, out;
+    std::string scene, out, from;
     std::vector<std::string> sets;
     bool quiet = false;
   };
@@ -22,17 +22,22 @@ void register_run(CLI::App& app) {
       "run",
       "Run the two-fluid KTGF drum model on a scene (transient, time-averaged over the last\n"
       "N revolutions) and write DIR/result.json, profile.csv, VTK fields and PNG pictures.");
-  cmd->add_option("scene", o->scene, "scene file (TOML)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("scene", o->scene, "scene file (TOML)")->required();  // load_scene reports a missing file
   cmd->add_option("--set", o->sets, "override a scene key: --set models.friction.k_lo=0.4 (repeatable)");
   cmd->add_option("--out", o->out, "output folder (default: out/<scene stem>)");
   cmd->add_flag("--quiet", o->quiet, "no progress line");
+  cmd->add_option("--from", o->from,
+                  "warm start from the last field of an earlier run (DIR/state.json, same grid)");
   cmd->callback([o] {
     Scene scene = load_scene(o->scene, o->sets);  // InputError on bad input, before anything runs
     const std::string out =
         o->out.empty() ? "out/" + std::filesystem::path(o->scene).stem().string() : o->out;
+    FlowField initial;
+    if (!o->from.empty()) initial = read_state(o->from, scene);  // InputError before any output
     ensure_writable_directory(out);
     RunOptions ro;
     ro.progress = !o->quiet;
+    if (!o->from.empty()) ro.initial = &initial;
     const RunResult r = run_transient(scene, ro);
     write_run_outputs(out, scene, r);
     if (!r.ok) {

@@ -3,7 +3,10 @@
 #include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
+#include <fstream>
 #include <sstream>
+
+#include "scene/input_error.hpp"
 
 #include "output/atomic_file.hpp"
 #include "output/plots.hpp"
@@ -22,6 +25,8 @@ std::string result_json(const Scene& scene, const RunResult& r) {
   if (!r.ok) j["reason"] = r.reason;
   else if (!r.diagnostics.ok) j["diagnostics_reason"] = r.diagnostics.reason;
   j["mode"] = r.mode;
+  if (!r.mode_reason.empty()) j["mode_reason"] = r.mode_reason;
+  if (!r.steady_note.empty()) j["steadiness"] = r.steady_note;
   j["scene"] = scene.source_file;
   j["rpm"] = scene.operation.rpm;
   const bool have = r.ok && r.diagnostics.surface.ok;
@@ -49,8 +54,59 @@ std::string result_json(const Scene& scene, const RunResult& r) {
   j["speed_max_m_s"] = r.speed_max;
   const auto& t = r.phase_times;
   j["phase_times_s"] = {{"closures", t.closures}, {"assembly", t.assembly},
-                        {"factorisation", t.factorisation}, {"solve", t.solve}, {"theta", t.theta}};
+                        {"factorisation", t.factorisation}, {"solve", t.solve}, {"theta", t.theta},
+                        {"momentum", t.momentum}, {"pressure", t.pressure}, {"alpha", t.alpha}};
   return j.dump(1);
+}
+
+std::string state_json(const Scene& scene, const RunResult& r) {
+  nlohmann::json j;
+  j["format"] = "drumcal-state-1";
+  j["radius_m"] = scene.drum.radius();
+  j["cell_size_m"] = scene.numerics.cell_size_m;
+  j["cells"] = r.last.size();
+  j["time_s"] = r.simulated_time_s;
+  const FlowField& f = r.last;
+  auto vec = [](const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); };
+  j["fields"] = {{"alpha_s", vec(f.alpha_s)}, {"us_x", vec(f.us_x)}, {"us_y", vec(f.us_y)}, {"ug_x", vec(f.ug_x)},
+                 {"ug_y", vec(f.ug_y)}, {"p", vec(f.p)}, {"theta", vec(f.theta)}};
+  return j.dump();
+}
+
+FlowField read_state(const std::string& dir, const Scene& scene) {
+  const std::string path = dir + "/state.json";
+  std::ifstream in(path);
+  if (!in) throw InputError(path + ": cannot read the warm-start state (written by `drumcal run` into its --out folder)");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(in);
+  } catch (const std::exception& e) {
+    throw InputError(path + ": not a drumcal state file (" + e.what() + ")");
+  }
+  if (j.value("format", "") != "drumcal-state-1")
+    throw InputError(path + ": key format: expected \"drumcal-state-1\"");
+  const double cs = j.value("cell_size_m", 0.0), rad = j.value("radius_m", 0.0);
+  if (std::abs(cs - scene.numerics.cell_size_m) > 1e-12 || std::abs(rad - scene.drum.radius()) > 1e-12)
+    throw InputError(path + ": the state is on another grid (cell_size_m " + std::to_string(cs) + ", radius_m " +
+                     std::to_string(rad) + "; the scene has numerics.cell_size_m " +
+                     std::to_string(scene.numerics.cell_size_m) + ", radius " + std::to_string(scene.drum.radius()) + ")");
+  const int n = j.value("cells", 0);
+  FlowField f;
+  f.resize(n);
+  auto get = [&](const char* key, Eigen::VectorXd& v) {
+    const auto& a = j["fields"][key];
+    if (!a.is_array() || static_cast<int>(a.size()) != n)
+      throw InputError(path + ": key fields." + key + ": expected " + std::to_string(n) + " values");
+    for (int c = 0; c < n; ++c) v[c] = a[c].get<double>();
+  };
+  get("alpha_s", f.alpha_s);
+  get("us_x", f.us_x);
+  get("us_y", f.us_y);
+  get("ug_x", f.ug_x);
+  get("ug_y", f.ug_y);
+  get("p", f.p);
+  get("theta", f.theta);
+  return f;
 }
 
 void write_run_outputs(const std::string& dir, const Scene& scene, const RunResult& r) {
@@ -58,6 +114,7 @@ void write_run_outputs(const std::string& dir, const Scene& scene, const RunResu
   write_text_atomically(dir + "/result.json", result_json(scene, r) + "\n");
   write_text_atomically(dir + "/scene.resolved.toml", scene_to_toml(scene));
   if (!r.ok || r.last.size() == 0) return;
+  write_text_atomically(dir + "/state.json", state_json(scene, r) + "\n");
   if (scene.outputs.csv) {
     std::ostringstream o;
     o << "r_over_R,r_m,u_t_m_s,alpha_s,valid\n";

@@ -66,6 +66,39 @@ RunResult run_transient(const Scene& scene, const RunOptions& options) {
   ProgressLine progress("drumcal run", t_end, "s(sim)", 2.0);
   progress.set_enabled(options.progress);
 
+  // Automatic steadiness (numerics.auto_steady): windows of steady_window_revolutions, each with
+  // its own time average and diagnostics; two consecutive windows that agree end the run.
+  // numerics.mode = "steady": the direct steady solve (SUNDIALS KINSOL, issue 4) is not available
+  // yet, so the run falls back to transient averaging with automatic steadiness and says so.
+  const bool auto_steady = num.auto_steady || num.mode == "steady";
+  if (num.mode == "steady")
+    res.mode_reason = "steady mode requested; the direct steady solve is not implemented yet: transient run with "
+                      "automatic steadiness (numerics.steady_*)";
+  const double window = num.steady_window_revolutions * period;
+  FlowField win_sum;
+  win_sum.resize(mesh.num_cells());
+  double win_w = 0.0, win_end = window;
+  bool have_prev_window = false, stopped_steady = false;
+  BedDiagnostics prev_window;
+  auto window_agrees = [&](const BedDiagnostics& a, const BedDiagnostics& b, std::string& why) {
+    if (!a.surface.ok || !b.surface.ok) return false;
+    const double dang = std::abs(a.surface.angle_deg - b.surface.angle_deg);
+    double s2 = 0.0, peak = 0.0;
+    int m = 0;
+    for (size_t k = 0; k < a.profile.size() && k < b.profile.size(); ++k) {
+      if (!a.profile[k].valid || !b.profile[k].valid) continue;
+      s2 += (a.profile[k].u_t - b.profile[k].u_t) * (a.profile[k].u_t - b.profile[k].u_t);
+      peak = std::max({peak, std::abs(a.profile[k].u_t), std::abs(b.profile[k].u_t)});
+      ++m;
+    }
+    const double rms = m > 0 ? std::sqrt(s2 / m) : 0.0;
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "angle change %.3g deg, profile RMS change %.3g of the peak", dang,
+                  peak > 0 ? rms / peak : 0.0);
+    why = buf;
+    return dang < num.steady_angle_tol_deg && peak > 0 && rms < num.steady_profile_tol * peak;
+  };
+
   while (solver.time() < t_end - 1e-12) {
     double h = std::min(dt, t_end - solver.time());
     if (num.adaptive_dt) {
@@ -110,6 +143,29 @@ RunResult run_transient(const Scene& scene, const RunOptions& options) {
       accumulate(sum, f, h);
       sum_w += h;
     }
+    if (auto_steady) {
+      accumulate(win_sum, f, h);
+      win_w += h;
+      if (solver.time() >= win_end - 1e-12) {
+        FlowField avg = win_sum;
+        scale(avg, 1.0 / win_w);
+        const BedDiagnostics d = compute_bed_diagnostics(mesh, avg.alpha_s, avg.us_x, avg.us_y, omega, scene.diagnostics);
+        std::string why;
+        if (have_prev_window && window_agrees(d, prev_window, why)) {
+          sum = avg;
+          sum_w = 1.0;
+          res.averaged_time_s = win_w;
+          res.steady_note = "steady after " + std::to_string(solver.time() / period) + " revolutions: " + why;
+          stopped_steady = true;
+          break;
+        }
+        prev_window = d;
+        have_prev_window = true;
+        win_sum.resize(mesh.num_cells());
+        win_w = 0.0;
+        win_end += window;
+      }
+    }
     progress.update(solver.time(), "dt " + std::to_string(h) + " s, Picard " + std::to_string(rep.iterations));
   }
   progress.finish(res.reason.empty() ? "" : "failed");
@@ -123,13 +179,20 @@ RunResult run_transient(const Scene& scene, const RunOptions& options) {
   res.phase_times = solver.phase_times();
   res.angle_history_deg = tracker.angles_deg();
   if (res.reason.empty()) {
-    if (sum_w > 0) {
+    if (stopped_steady) {
+      res.average = sum;
+    } else if (sum_w > 0) {
       scale(sum, 1.0 / sum_w);
       res.average = sum;
+      res.averaged_time_s = sum_w;
     } else {
       res.average = res.last;
     }
-    res.averaged_time_s = sum_w;
+    if (auto_steady && !stopped_steady)
+      res.steady_note = "not steady within " + std::to_string(solver.time() / period) +
+                        " revolutions (windows of " + std::to_string(num.steady_window_revolutions) +
+                        " revolutions did not agree); averaged over the last " +
+                        std::to_string(num.average_revolutions) + " revolutions";
     res.diagnostics = compute_bed_diagnostics(mesh, res.average.alpha_s, res.average.us_x,
                                               res.average.us_y, omega, scene.diagnostics);
     res.ok = true;

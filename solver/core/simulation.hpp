@@ -19,6 +19,8 @@ struct RunResult {
   bool ok = false;
   std::string reason;             ///< why it failed (time, cell, quantity) or why outputs are missing
   std::string mode = "transient";
+  std::string mode_reason;        ///< why the mode is what it is (e.g. steady requested, transient run)
+  std::string steady_note;        ///< numerics.auto_steady: when and why the run stopped (or did not)
   BedDiagnostics diagnostics;     ///< on the time-averaged field
   FlowField last;                 ///< field at the end
   FlowField average;              ///< time average over the averaging window

@@ -888,6 +888,8 @@ StepReport TwoFluidSolver::advance(double dt) {
   double first_change = 0.0;
   for (int it = 1; it <= num.max_nonlinear_iterations; ++it) {
     const Eigen::VectorXd a_prev = f_.alpha_s, ux_prev = f_.us_x, uy_prev = f_.us_y;
+    const Eigen::VectorXd gx_prev = f_.ug_x, gy_prev = f_.ug_y, p_prev = f_.p;
+    const std::vector<double> phis_prev = phi_s_, phig_prev = phi_g_;
     double t0 = now_s();
     update_closures(dt, /*update_theta=*/it == 1);
     for (int fi = 0; fi < nf; ++fi) {
@@ -957,6 +959,24 @@ StepReport TwoFluidSolver::advance(double dt) {
         f_.ug_x[c] = HbyA_g[c].x() + Rg[c].x();
         f_.ug_y[c] = HbyA_g[c].y() + Rg[c].y();
       }
+    }
+    const double omega = num.relaxation;
+    if (it > 1 && omega < 1.0) {
+      // Under-relaxation of the outer iterations (numerics.relaxation): a convex combination of
+      // two iterates that both conserve the solids volume and are non-negative is both; it damps
+      // the period-2 oscillation of the outer iterations seen in surface cells at 5 mm.
+      auto blend = [omega](Eigen::VectorXd& x, const Eigen::VectorXd& x0) { x = x0 + omega * (x - x0); };
+      blend(f_.alpha_s, a_prev);
+      blend(f_.us_x, ux_prev);
+      blend(f_.us_y, uy_prev);
+      blend(f_.ug_x, gx_prev);
+      blend(f_.ug_y, gy_prev);
+      blend(f_.p, p_prev);
+      for (int fi = 0; fi < nf; ++fi) {
+        phi_s_[fi] = phis_prev[fi] + omega * (phi_s_[fi] - phis_prev[fi]);
+        phi_g_[fi] = phig_prev[fi] + omega * (phi_g_[fi] - phig_prev[fi]);
+      }
+      for (int c = 0; c < n; ++c) cell_[c].p_s = solids_pressure_at(c, f_.alpha_s[c]).value;
     }
     if (scene_.models.granular_temperature.model == "transport") {
       const double t4 = now_s();

@@ -124,7 +124,15 @@ struct NumericsSpec {
   double end_time_s = 0.0;         ///< numerics.end_time_s: overrides revolutions when > 0
   double average_revolutions = 3.0;  ///< numerics.average_revolutions: time-average window (last N)
   double nonlinear_tol = 1e-6;     ///< numerics.nonlinear_tol: relative residual per step
-  int max_nonlinear_iterations = 20;  ///< numerics.max_nonlinear_iterations
+  int max_nonlinear_iterations = 20;  ///< numerics.max_nonlinear_iterations: outer correctors per step
+  /// Automatic steadiness: stop once two consecutive windows of steady_window_revolutions agree
+  /// (angle of repose within steady_angle_tol_deg, profile RMS within steady_profile_tol of its
+  /// peak); the last window is then the time average.
+  bool auto_steady = false;
+  double steady_window_revolutions = 0.5;
+  double steady_angle_tol_deg = 0.3;
+  double steady_profile_tol = 0.1;
+  double relaxation = 1.0;  ///< under-relaxation of the outer iterations after the first (1 = none)
   double steady_tol = 1e-6;        ///< numerics.steady_tol: steady-mode residual tolerance
   int max_steady_iterations = 200; ///< numerics.max_steady_iterations
   RegularisationSpec regularisation;

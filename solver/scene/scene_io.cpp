@@ -141,10 +141,17 @@ void validate_scene(const Scene& s, const std::string& source) {
                      " must be > models.friction.alpha_min = " + format_double(f.alpha_min) +
                      " (the Eq. 23 regularisation starts there)");
   const double half_r = 0.5 * s.drum.radius();
-  if (!(n.cell_size_m <= half_r))
+  if (!(n.cell_size_m <= half_r && n.cell_size_m >= s.drum.radius() / 500.0))
     throw InputError(where("numerics.cell_size_m") + "cell_size_m = " +
-                     format_double(n.cell_size_m) + " m must be in (0, drum radius / 2] = (0, " +
-                     format_double(half_r) + "] m");
+                     format_double(n.cell_size_m) + " m must be in [drum radius / 500, drum radius / 2] = [" +
+                     format_double(s.drum.radius() / 500.0) + ", " + format_double(half_r) + "] m");
+  if (!(n.dt_s >= 1e-7))
+    throw InputError(where("numerics.dt_s") + "dt_s = " + format_double(n.dt_s) + " s must be >= 1e-7 s");
+  const double t_end = n.end_time_s > 0 ? n.end_time_s
+                                        : n.revolutions * (std::abs(s.operation.rpm) > 0 ? 60.0 / std::abs(s.operation.rpm) : 1.0);
+  if (!(t_end <= 1e5))
+    throw InputError(where(n.end_time_s > 0 ? "numerics.end_time_s" : "numerics.revolutions") +
+                     "the simulated time " + format_double(t_end) + " s must be <= 1e5 s");
   if (n.adaptive_dt && !(n.dt_s <= n.dt_max_s))
     throw InputError(where("numerics.dt_s") + "dt_s = " + format_double(n.dt_s) +
                      " s must be <= numerics.dt_max_s = " + format_double(n.dt_max_s) +

@@ -221,6 +221,19 @@ std::vector<KeyInfo> build_keys() {
   k.push_back(int_key("numerics.max_nonlinear_iterations",
                       DRUMCAL_MEMBER(numerics.max_nonlinear_iterations),
                       Range{1.0, false, 1e6, false}, "nonlinear iterations per step"));
+  k.push_back(bool_key("numerics.auto_steady", DRUMCAL_MEMBER(numerics.auto_steady),
+                       "stop a transient run once two consecutive averaging windows agree "
+                       "(numerics.steady_*); numerics.revolutions is then the upper limit"));
+  k.push_back(float_key("numerics.steady_window_revolutions",
+                        DRUMCAL_MEMBER(numerics.steady_window_revolutions), "-", positive,
+                        "auto_steady: window length in revolutions"));
+  k.push_back(float_key("numerics.steady_angle_tol_deg", DRUMCAL_MEMBER(numerics.steady_angle_tol_deg),
+                        "deg", positive, "auto_steady: angle of repose change between windows"));
+  k.push_back(float_key("numerics.steady_profile_tol", DRUMCAL_MEMBER(numerics.steady_profile_tol), "-",
+                        positive, "auto_steady: profile RMS change between windows / peak |u_t|"));
+  k.push_back(float_key("numerics.relaxation", DRUMCAL_MEMBER(numerics.relaxation), "-",
+                        Range{0.0, true, 1.0, false},
+                        "under-relaxation of the outer iterations after the first (1 = none)"));
   k.push_back(float_key("numerics.steady_tol", DRUMCAL_MEMBER(numerics.steady_tol), "-", open01,
                         "relative residual tolerance of the steady solve"));
   k.push_back(int_key("numerics.max_steady_iterations",
