@@ -144,22 +144,27 @@ namespace {
 struct SpinUp {
   int n_r = 0, n_theta = 0, cells = 0;
   double rate = 0, exact = 0, mu_spread = 0, nu = 0;
+  double offset = 0;    ///< || u_inf - omega x r || / (omega R), u_inf the state it decays to (exact: 0)
   std::string failure;  ///< non-empty: a step was rejected or failed
   int step_failed = -1;
 };
 
-/// Viscous spin-up in the full drum (classical: Greenspan, The Theory of Rotating Fluids, the
-/// impulsively started cylinder): fluid at rest, no-slip wall turning at omega from t = 0. The
-/// deviation from rigid rotation is sum_n c_n J1(j1n r / R) exp(-nu j1n^2 t / R^2), so at late
-/// times its norm decays at sigma = nu j11^2 / R^2. The discrete operator's slowest eigenvalue
-/// is measured from the per-step ratio of the norm and corrected for backward Euler exactly
-/// (e_{n+1} = e_n / (1 + sigma dt)), so the remaining error is the spatial one.
-/// Uniform, known nu: uniform alpha_s = 0.3 in every cell (no free surface, below alpha_min),
-/// friction "none", Theta pinned (theta_min = theta_max up to 1e-6), so mu_s = mu_col + mu_kin of
-/// Eqs. 9-10 is uniform; both phases with the same density (gravity and the centrifugal force
-/// are carried by the shared pressure for both) and the same kinematic viscosity
-/// (mu_g = nu_s rho_g), so both obey the same equation and drag (zero slip) plays no role.
-/// omega = 0.2 rad/s keeps the Reynolds number omega R^2 / nu ~ 0.25 (convection negligible).
+/// Viscous spin-up in the full drum (the classical impulsively started cylinder, e.g. Greenspan,
+/// The Theory of Rotating Fluids, 1968): solids at rest, no-slip wall turning at omega from t = 0.
+/// The deviation from rigid rotation is sum_n c_n J1(j1n r / R) exp(-nu j1n^2 t / R^2), so at late
+/// times every velocity component decays at sigma = nu j11^2 / R^2 (j11 = 3.8317). The discrete
+/// operator's slowest rate is measured from the per-step ratio of ||u_{k+1} - u_k|| (a single
+/// decaying mode gives u_{k+1} - u_k ~ lambda^k whatever state it decays to) and corrected for
+/// backward Euler exactly (lambda = 1 / (1 + sigma dt)), so the remaining error is the spatial one.
+/// The state it decays to is checked separately against rigid rotation (offset).
+/// Uniform, known nu: alpha_s = 0.3 in every cell (no free surface), friction "none", Theta
+/// pinned (theta_min = theta_max up to 1e-6), so mu_s = mu_col + mu_kin (Eqs. 9-10) is uniform;
+/// nu_s = mu_s / rho_s is read from the solver's closures. Drag plays no role: the gas viscosity
+/// is 1e-12 Pa s (Gidaspow K ~ mu_g -> 0; the gas then stays nearly at rest). omega = 1e-4 rad/s
+/// makes the flow linear (Re = omega R^2 / nu ~ 1e-4, centrifugal force ~ omega^2 negligible), and
+/// both phases have the same density, so the shared hydrostatic pressure carries both weights.
+/// (The suggested equal kinematic viscosities, mu_g = nu_s rho_g, give K ~ 1e6 kg m-3 s-1: the
+/// segregated drag coupling then diverges in the first step at n_r = 10, see the report.)
 SpinUp spin_up(int n_r, int n_theta) {
   SpinUp out;
   out.n_r = n_r;
@@ -168,32 +173,31 @@ SpinUp spin_up(int n_r, int n_theta) {
   s.particles.diameter_m = 0.01;  // nu_s ~ 2e-3 m2/s: decay time R^2 / (nu j11^2) ~ 0.09 s
   s.models.friction.model = "none";
   s.wall.solids = "no_slip";
-  s.operation.rpm = 60.0 / (2 * kPi) * 0.2;
+  s.operation.rpm = 60.0 / (2 * kPi) * 1e-4;
   const double theta = 0.02;
   s.numerics.regularisation.theta_min_m2s2 = theta;
   s.numerics.regularisation.theta_max_m2s2 = theta * (1 + 1e-6);
-  s.numerics.nonlinear_tol = 1e-8;
+  s.numerics.nonlinear_tol = 1e-10;  // |du| < 1e-12 m/s (1e-12 gives the same rates to 4 digits)
   s.numerics.max_nonlinear_iterations = 50;
   s.gas.density_kgm3 = s.particles.density_kgm3;
+  s.gas.viscosity_pas = 1e-12;
   const double R = s.drum.radius(), omega = s.operation.omega();
-  {  // nu_s from the solver's own closures at this state
-    TwoFluidSolver probe(s, grid(R, n_r, n_theta));
-    fill_uniform(probe, 0.3);
-    probe.refresh_closures();
-    out.nu = probe.field().mu_s.mean() / s.particles.density_kgm3;
-  }
-  s.gas.viscosity_pas = out.nu * s.gas.density_kgm3;
   TwoFluidSolver sol(s, grid(R, n_r, n_theta));
   fill_uniform(sol, 0.3);
   sol.refresh_closures();
   out.cells = sol.mesh().num_cells();
   const auto& mu = sol.field().mu_s;
+  out.nu = mu.mean() / s.particles.density_kgm3;
   out.mu_spread = (mu.maxCoeff() - mu.minCoeff()) / mu.mean();
   const double j11 = 3.8317059702075;
   out.exact = out.nu * j11 * j11 / (R * R);
+  // Large steps: backward Euler's factor is corrected exactly, so dt does not enter the rate.
+  // (0.25 / sigma makes the outer iterations diverge in the first step at n_r = 10, and 0.1 / sigma
+  // needs more outer iterations per step than it saves steps)
   const double dt = 0.05 / out.exact;  // 20 steps per decay time
   const int n_steps = 100;             // 5 decay times
-  std::vector<double> e;
+  std::vector<double> d;
+  Eigen::VectorXd px = sol.field().us_x, py = sol.field().us_y, prev_x = px, prev_y = py;
   for (int k = 0; k < n_steps; ++k) {
     const double t0 = sol.time();
     const StepReport r = sol.advance(dt);
@@ -202,43 +206,67 @@ SpinUp spin_up(int n_r, int n_theta) {
       out.step_failed = k;
       return out;
     }
-    e.push_back(deviation_from_rigid(sol, omega));
+    const auto& f = sol.field();
+    d.push_back(std::sqrt((f.us_x - px).squaredNorm() + (f.us_y - py).squaredNorm()));
+    prev_x = px;
+    prev_y = py;
+    px = f.us_x;
+    py = f.us_y;
   }
-  // late-time ratio per step over the second half (the second mode, j12 = 7.0156, decays 3.35
-  // times faster: after 2.5 decay times it is below 1e-2 of the first)
+  // late-time ratio over the second half (the second mode, j12 = 7.0156, has the per-step factor
+  // 1/(1 + 3.35 * 0.05) = 0.86 against the first's 0.95: after 50 steps its share is ~1e-2)
   const int a = n_steps / 2, b = n_steps - 1;
-  const double ratio = std::pow(e[b] / e[a], 1.0 / (b - a));
-  out.rate = (1.0 / ratio - 1.0) / dt;
-  if (e[b] > e[b - 10]) out.failure = "the deviation from rigid rotation grows at late times";
+  const double lambda = std::pow(d[b] / d[a], 1.0 / (b - a));
+  out.rate = (1.0 / lambda - 1.0) / dt;
+  // the state it decays to: the geometric tail of the last step added, u_inf = u + (u - u_prev)
+  // lambda / (1 - lambda) (the slowest mode's remaining part)
+  {
+    TwoFluidSolver& S = sol;
+    FlowField& f = S.field();
+    const double g = lambda / (1 - lambda);
+    const Eigen::VectorXd dx = f.us_x - prev_x, dy = f.us_y - prev_y;
+    f.us_x += g * dx;
+    f.us_y += g * dy;
+    out.offset = deviation_from_rigid(S, omega) / (omega * R);
+  }
   return out;
 }
 }  // namespace
 
 TEST(SolverAnalytic, ViscousSpinUpDecayRateConvergesWithTheGrid) {
   std::vector<SpinUp> rows;
-  for (auto [nr, nt] : {std::pair{5, 16}, std::pair{10, 32}, std::pair{20, 64}}) {
+  for (auto [nr, nt] : {std::pair{4, 16}, std::pair{8, 32}, std::pair{16, 64}}) {
     rows.push_back(spin_up(nr, nt));
-    if (!rows.back().failure.empty()) break;
+    if (rows.back().step_failed >= 0) break;
   }
-  std::printf("[spin-up] nu = %.4e m2/s\n  n_r n_theta cells   rate [1/s]  exact [1/s]  rel. error   mu spread\n",
-              rows[0].nu);
+  std::printf("[spin-up] nu_s = %.4e m2/s, sigma = nu j11^2 / R^2 = %.5f 1/s\n"
+              "  n_r n_theta cells   rate [1/s]  rel. error   ||u - omega x r||/(omega R) at t = 5/sigma\n",
+              rows[0].nu, rows[0].exact);
   for (const auto& r : rows) {
     if (r.step_failed >= 0)
       std::printf("  %3d %5d %6d  failed at step %d: %s\n", r.n_r, r.n_theta, r.cells, r.step_failed, r.failure.c_str());
     else
-      std::printf("  %3d %5d %6d  %11.5f  %11.5f  %10.3e  %9.2e %s\n", r.n_r, r.n_theta, r.cells, r.rate, r.exact,
-                  (r.rate - r.exact) / r.exact, r.mu_spread, r.failure.c_str());
+      std::printf("  %3d %5d %6d  %11.5f  %+10.3e  %10.3e\n", r.n_r, r.n_theta, r.cells, r.rate,
+                  (r.rate - r.exact) / r.exact, r.offset);
   }
   for (const auto& r : rows) EXPECT_LT(r.mu_spread, 1e-9) << "nu_s is not uniform on grid n_r = " << r.n_r;
-  if (!rows.back().failure.empty())
-    GTEST_SKIP() << "KNOWN SOLVER BUG (reported 2026-12-14): spin-up on grid n_r = " << rows.back().n_r << ": "
-                 << rows.back().failure;
+  ASSERT_EQ(rows.size(), 3u) << rows.back().failure;
+  ASSERT_TRUE(rows.back().failure.empty()) << rows.back().failure;
   const double e0 = std::abs(rows[0].rate / rows[0].exact - 1), e1 = std::abs(rows[1].rate / rows[1].exact - 1),
                e2 = std::abs(rows[2].rate / rows[2].exact - 1);
-  std::printf("  observed order: %.3f (coarse->medium), %.3f (medium->fine)\n", std::log2(e0 / e1), std::log2(e1 / e2));
+  std::printf("  observed order of the rate error: %.3f (coarse->medium), %.3f (medium->fine)\n", std::log2(e0 / e1),
+              std::log2(e1 / e2));
   EXPECT_LT(e1, e0);
   EXPECT_GT(std::log2(e1 / e2), 0.8);
-  EXPECT_LT(e2, 0.02);  // finest grid: decay rate within 2 %
+  EXPECT_LT(e2, 0.005);  // finest grid: decay rate within 0.5 %
+  // The state it decays to must be rigid rotation (u_inf = omega x r exactly, the wall's motion).
+  const double o0 = rows[0].offset, o1 = rows[1].offset, o2 = rows[2].offset;
+  std::printf("  observed order of the offset from rigid rotation: %.3f, %.3f\n", std::log2(o0 / o1), std::log2(o1 / o2));
+  // Measured: first order (0.88, 0.95), 2.1 % of omega R on the finest grid. A first-order
+  // boundary/centre treatment would explain it; the rate itself converges at second order.
+  EXPECT_LT(o1, o0);
+  EXPECT_GT(std::log2(o1 / o2), 0.8);
+  EXPECT_LT(o2, 0.03);
 }
 
 // ---------------------------------------------------------------------------------------------
