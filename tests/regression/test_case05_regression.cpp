@@ -33,15 +33,19 @@ TEST(Case05Regression, CoarseShortRunAt20RpmMatchesTheBaseline) {
   EXPECT_LT(r.alpha_max, s.particles.alpha_max);
   ASSERT_TRUE(r.diagnostics.surface.ok) << r.diagnostics.surface.reason;
   ASSERT_TRUE(r.diagnostics.active_layer.ok) << r.diagnostics.active_layer.reason;
-  // Baseline recorded 2026-12-14 (session 2) with the segregated solver of commit 5e55b64 and
-  // experiments/study/base.toml with max_nonlinear_iterations = 3, nonlinear_tol = 1e-3:
+  // Baseline recorded 2026-12-14 04:35 UTC (session 2) with the solver of commit ae033af (outer-
+  // corrector relaxation 0.7, plastic onset 0.61) plus the solver owner's then uncommitted wall-face
+  // increment in TwoFluidSolver::advance (vs = -HbyA.n at the wall), base.toml with
+  // max_nonlinear_iterations = 3, nonlinear_tol = 1e-3, by this test itself (same settings as
   // `drumcal run experiments/study/case05.toml --set numerics.cell_size_m=0.01
-  //  --set numerics.end_time_s=0.5 --set numerics.average_revolutions=0.05` gave
-  // angle_of_repose_deg 8.33606, active_layer_thickness_m 0.0186314 (500 steps, 1500 outer
-  // iterations, no rejected step). Tolerances: 0.75 deg and 3 mm (0.3 of a 10 mm cell) — well
-  // above round-off, below what a model or discretisation change typically moves at this grid.
-  // This run is 1/6 revolution into the start-up from a flat bed, so the values are NOT physical
-  // results (the bed has not reached its dynamic angle), only a fingerprint of the solver.
-  EXPECT_NEAR(r.diagnostics.surface.angle_deg, 8.33606, 0.75);
-  EXPECT_NEAR(r.diagnostics.active_layer.thickness_m, 0.0186314, 3e-3);
+  //  --set numerics.end_time_s=0.5 --set numerics.average_revolutions=0.05`):
+  // angle_of_repose_deg 7.3735, active_layer_thickness_m 0.02981 (500 steps, 1500 outer
+  // iterations, no rejected step). (At commit 5e55b64 the same run gave 8.336 deg, 0.01863 m.)
+  // Tolerances: 0.75 deg and 3 mm (0.3 of a 10 mm cell) -- well above round-off, below what a
+  // model or discretisation change moves at this grid (the two solver versions above differ by
+  // 1 deg and 11 mm). This run is 1/6 revolution into the start-up from a flat bed, so the values
+  // are NOT physical results (the bed has not reached its dynamic angle), only a fingerprint of
+  // the solver: re-record them, with a note here, when the solver changes on purpose.
+  EXPECT_NEAR(r.diagnostics.surface.angle_deg, 7.3735, 0.75);
+  EXPECT_NEAR(r.diagnostics.active_layer.thickness_m, 0.02981, 3e-3);
 }

@@ -28,7 +28,7 @@ const std::string kBase = std::string(DRUMCAL_SOURCE_ROOT) + "/experiments/study
 /// circumradius h / 2 (the proportions of DrumMesh::build(R, h)), n_theta sectors.
 DrumMesh grid(double R, int n_r, int n_theta) { return DrumMesh::build(R, n_r, n_theta, R / (2.0 * n_r + 1.0)); }
 
-/// Fills every cell with alpha_s = a at rest and recomputes the closures.
+/// Fills every cell with alpha_s = a at rest (the caller then calls refresh_closures()).
 void fill_uniform(TwoFluidSolver& s, double a) {
   FlowField& f = s.field();
   f.alpha_s.setConstant(a);
@@ -110,6 +110,10 @@ TEST(SolverAnalytic, DrumAtRestKeepsAFlatStillBed) {
 
 // ---------------------------------------------------------------------------------------------
 TEST(SolverAnalytic, FullDrumStaysInRigidRotation) {
+  // Known answer: every cell at alpha_s = 0.3 (below alpha_min, friction off), both phases of the
+  // same density, started in rigid rotation u = omega x r: gravity and the centrifugal force are
+  // carried by the shared pressure p = rho (omega^2 r^2 / 2 - g y) for both phases, there is no
+  // strain, no slip at the wall and no drag, so rigid rotation is an exact steady solution.
   Scene s;  // study defaults, 20 rpm, JJ wall with both parts
   s.models.friction.model = "none";
   s.gas.density_kgm3 = s.particles.density_kgm3;  // same density: one pressure balances both
@@ -121,9 +125,10 @@ TEST(SolverAnalytic, FullDrumStaysInRigidRotation) {
   sol.refresh_closures();
   double worst = 0;
   for (int k = 0; k < 100; ++k) {
+    const double t0 = sol.time();
     const StepReport r = sol.advance(1e-3);
     ASSERT_TRUE(r.ok) << r.reason;
-    ASSERT_GT(sol.time(), 0.0) << "step rejected";
+    ASSERT_GT(sol.time(), t0) << "step " << k << " rejected";
     worst = std::max(worst, max_deviation_from_rigid(sol, omega) / (omega * R));
   }
   const auto& a = sol.field().alpha_s;
@@ -135,7 +140,7 @@ TEST(SolverAnalytic, FullDrumStaysInRigidRotation) {
   if (worst > 1e-3)
     GTEST_SKIP() << "KNOWN SOLVER BUG (reported 2026-12-14): rigid rotation drifts, max deviation " << worst
                  << " of omega R after 0.1 s (> 1e-3), growing linearly, largest in the wall ring with an "
-                    "outward radial velocity";
+                    "outward radial velocity (drift ~ omega^2 R t, the same for every wall model)";
   EXPECT_LT(worst, 1e-3);
 }
 
