@@ -5,7 +5,7 @@ scene and check the rule "no silent failure" on every output.
     experiments/stability/run_map.py [--drumcal PATH] [--out out/stability] [--only NAME ...]
                                      [--scale F] [--timeout S]
 
-Cases start from experiments/study/case06.toml on the 10 mm grid with short simulated times
+Cases start from experiments/study/case06.toml (base.toml with case 05's k_lo off its speed table) on the 10 mm grid with short simulated times
 (--scale multiplies every case's end time). Each run writes OUT/runs/NAME/; the table goes to
 OUT/stability.csv, OUT/stability.json and OUT/stability.md, the picture to OUT/stability.png
 (gnuplot; skipped with a warning without it). All of them are written atomically (temp + rename).
@@ -14,10 +14,11 @@ Rule of point 2, checked per case (a breach prints "RULE VIOLATION: ..." and the
   - exit 0 with status "ok", or exit 3 with status "failed"; nothing else (crash, signal, hang
     past --timeout, bad input = exit 2 is a broken case);
   - no NaN or Inf in result.json (nlohmann-json writes a NaN/Inf double as null, so a null number
-    counts; only angle_of_repose_deg / active_layer_thickness_m may be null, and only when failed),
+    counts; only angle_of_repose_deg / active_layer_thickness_m may be null: "not found"),
     profile.csv or the VTK files written;
   - an ok run: 0 <= alpha_s < particles.alpha_max in result.json and in every VTK alpha_s value,
-    |mass_error_rel| <= 1e-6 (the "conserved answer" of the issue's opening);
+    |mass_error_rel| <= 1e-6 (the "conserved answer" of the issue's opening), and a bounded speed:
+    speed_max_m_s <= 10 (omega R + sqrt(2 g D)) (wall speed plus free fall across the drum, x10);
   - a failed run: its reason names the time ("t = "), a cell ("cell N") and a quantity.
 One drumcal process at a time (the solver is single-threaded; the machine is shared).
 """
@@ -40,6 +41,11 @@ except ImportError:  # pragma: no cover
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCENE = os.path.join(ROOT, "experiments", "study", "case06.toml")
+# case 06 only allows the speeds of its [speed_dependent] table (20, 42, 65 rpm); other speeds run
+# base.toml (= case 06 without the table) with case 05's k_lo of the nearest table speed.
+BASE = os.path.join(ROOT, "experiments", "study", "base.toml")
+TABLE_K_LO = {20.0: 0.35, 42.0: 0.40, 65.0: 0.50}
+D_M = 0.1
 R_M = 0.05          # drum radius of the study scene
 G = 9.81
 # Froude number Fr = omega^2 R / g = 1 at rpm = 60 sqrt(g/R) / (2 pi) ~ 133.8 rpm for R = 0.05 m.
@@ -65,6 +71,8 @@ def cases():
     c.append(case("rpm_65", "speed", rpm=65.0, note="study top speed"))
     c.append(case("rpm_150_Fr1.26", "speed", rpm=150.0, t=0.5, note=f"Fr > 1 (Fr=1 at {RPM_FR1:.1f} rpm)"))
     c.append(case("rpm_200_Fr2.24", "speed", rpm=200.0, t=0.5, note="Fr > 1, scene limit"))
+    c.append(case("rpm_200_dt1e-2", "speed", {"numerics.dt_s": 1e-2}, rpm=200.0, t=0.2,
+                  note="centrifuging, large step"))
     c.append(case("rpm_-150", "speed", rpm=-150.0, t=0.3, note="Fr > 1, reversed"))
     # wall
     c.append(case("spec_0", "wall", {"wall.specularity": 0.0}))
@@ -133,6 +141,25 @@ def cases():
     ]
     for key, val, note in regs:
         c.append(case(f"reg_{key}={val:g}", "regularisation", {REG + key: val}, note=note))
+    # regularisations that the default corner never reaches, on corners where they act
+    c.append(case("reg_i2d_floor_s2=1e-14_schaeffer", "regularisation",
+                  {REG + "i2d_floor_s2": 1e-14, "models.friction.model": "schaeffer"}, note="Schaeffer, I2D floor -> 0"))
+    c.append(case("reg_i2d_floor_s2=1_schaeffer", "regularisation",
+                  {REG + "i2d_floor_s2": 1.0, "models.friction.model": "schaeffer"}, note="Schaeffer, large I2D floor"))
+    c.append(case("reg_i2d_floor_s2=1e-14_jj", "regularisation",
+                  {REG + "i2d_floor_s2": 1e-14, "models.friction.model": "johnson_jackson"}, note="JJ Eq. 24, I2D floor -> 0"))
+    c.append(case("reg_mu_fr_max_pas=1e12_k5", "regularisation",
+                  {REG + "mu_fr_max_pas": 1e12, "models.friction.k_lo": 5.0, "models.friction.k_hi": 5.0},
+                  note="mu_fr cap removed, k 5 s"))
+    c.append(case("reg_mu_fr_max_pas=1e12_schaeffer", "regularisation",
+                  {REG + "mu_fr_max_pas": 1e12, "models.friction.model": "schaeffer"}, note="Schaeffer uncapped"))
+    c.append(case("reg_g0=0.9999_alpha_init0.625", "regularisation",
+                  {REG + "g0_alpha_ratio": 0.9999, "particles.alpha_init": 0.625}, note="g0 ~ Eq. 18, dense bed"))
+    c.append(case("reg_g0=0.9999_plastic_off", "regularisation",
+                  {REG + "g0_alpha_ratio": 0.9999, REG + "plastic_pressure_pa": 0.0},
+                  note="g0 ~ Eq. 18, bed packs to 0.627"))
+    c.append(case("reg_g0=0.99_plastic_off", "regularisation",
+                  {REG + "g0_alpha_ratio": 0.99, REG + "plastic_pressure_pa": 0.0}, note="vs g0 0.9999, plastic off"))
     # two regularisations removed together (the known divergence of test_run_cli)
     c.append(case("reg_theta_cap+dilute_off", "regularisation",
                   {REG + "theta_max_m2s2": 1e6, REG + "theta_dilute_alpha": 1e-9}, t=0.2,
@@ -141,6 +168,10 @@ def cases():
                   {REG + "slip_smoothing_ms": 1e-9, "wall.friction_angle_deg": 60.0},
                   note="sharp Coulomb, rough wall"))
     return c
+
+
+def speed_bound(rpm):
+    return 10.0 * (abs(rpm) * 2.0 * math.pi / 60.0 * R_M + math.sqrt(2.0 * G * D_M))
 
 
 def fmt(v):
@@ -153,8 +184,13 @@ def command(drumcal, c, out, scale):
     sets = {"numerics.cell_size_m": 0.01, "numerics.end_time_s": t,
             "numerics.average_revolutions": max(0.2 * revs, 1e-6), "operation.rpm": c["rpm"],
             "outputs.png": "false"}
+    scene = SCENE
+    if abs(c["rpm"]) not in TABLE_K_LO or c["rpm"] < 0:
+        scene = BASE
+        near = min(TABLE_K_LO, key=lambda r: abs(r - abs(c["rpm"])))
+        sets["models.friction.k_lo"] = TABLE_K_LO[near]
     sets.update(c["sets"])
-    cmd = [drumcal, "run", SCENE, "--out", out, "--quiet"]
+    cmd = [drumcal, "run", scene, "--out", out, "--quiet"]
     for k, v in sets.items():
         cmd += ["--set", f"{k}={fmt(v)}"]
     return cmd
@@ -293,7 +329,9 @@ def run_case(drumcal, c, out_root, scale, timeout):
             viol.append(f"status {status!r} with exit {rc}")
         nulls = []
         nonfinite_in_json(res, "", nulls)
-        allowed = {"angle_of_repose_deg", "active_layer_thickness_m"} if status == "failed" else set()
+        # the two surface diagnostics are null by design when not found (the CLI prints "not found"),
+        # e.g. no bed surface crossing at 5 % fill; JSON cannot tell that null from a NaN
+        allowed = {"angle_of_repose_deg", "active_layer_thickness_m"}
         nulls = [p for p in nulls if p not in allowed]
         if nulls:
             viol.append("result.json: null/NaN/Inf at " + ", ".join(nulls[:6]))
@@ -309,6 +347,12 @@ def run_case(drumcal, c, out_root, scale, timeout):
                 viol.append(f"alpha_s in [{a0:.6g}, {a1:.6g}] not in [0, {amax})")
             if isinstance(me, (int, float)) and abs(me) > 1e-6:
                 viol.append(f"mass error {me:.3g} > 1e-6")
+            # bounded velocity: nothing in the drum can move much faster than the wall plus free
+            # fall across the diameter; 10x that is far beyond any physical answer
+            u, ubound = res.get("speed_max_m_s"), speed_bound(c["rpm"])
+            if isinstance(u, (int, float)) and u > ubound:
+                viol.append(f"unbounded speed: speed_max {u:.3g} m/s > {ubound:.3g} m/s "
+                            f"= 10 (omega R + sqrt(2 g D)) in an ok run")
         elif status == "failed":
             missing = reason_ok(row["reason"] or "")
             if missing:
@@ -402,6 +446,7 @@ def plot(rows, out_root):
     tmp_png = png + ".tmp.png"
     script = f"""set terminal {term} size 1500,{60 + 17 * n} font ",9"
 set output "{tmp_png}"
+set termoption noenhanced
 set title "drumcal stability map (issue 7): green ok, red failed with a full reason, magenta/orange = rule violation"
 set xrange [0:10]
 set yrange [0.3:{n + 0.7}]
@@ -411,7 +456,7 @@ unset key
 set border 0
 set lmargin 1
 set rmargin 1
-plot "{dat}" using (2.2):1:(0.25):(0.45):2 with boxxyerror fs solid 0.6 noborder lc rgb variable, \\
+plot "{dat}" using (3.75):1:(1.75):(0.45):2 with boxxyerror fs solid 0.6 noborder lc rgb variable, \\
      "" using (0.05):1:3 with labels left font ",9", \\
      "" using (1.98):1:4 with labels left font ",9", \\
      "" using (5.6):1:5 with labels left font ",8"
