@@ -123,8 +123,10 @@ RunResult run_transient(const Scene& scene, const RunOptions& options) {
         res.ok = false;
         res.reason = !rep.ok ? rep.reason
                              : "t = " + std::to_string(solver.time()) +
-                                   " s: the nonlinear iterations did not converge (last relative change " +
-                                   std::to_string(rep.change) + ") even at dt = " + std::to_string(h) + " s";
+                                   " s: the outer iterations diverge (relative change " + std::to_string(rep.change) +
+                                   " of " + rep.worst_quantity + " in cell " + std::to_string(rep.worst_cell) +
+                                   " at (x, y) = (" + std::to_string(rep.worst_x) + ", " + std::to_string(rep.worst_y) +
+                                   ") m) even at dt = " + std::to_string(h) + " s";
         break;
       }
       dt = h / 2;

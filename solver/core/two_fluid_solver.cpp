@@ -948,7 +948,14 @@ StepReport TwoFluidSolver::advance(double dt) {
       std::vector<double> vs(nf, 0.0), vg(nf, 0.0);
       for (int fi = 0; fi < nf; ++fi) {
         const Face& fc = mesh_.face(fi);
-        if (fc.neighbour < 0) continue;
+        if (fc.neighbour < 0) {
+          // impermeable wall: the wall's normal reaction cancels HbyA's normal component there
+          // (the zero wall flux, as OpenFOAM's fixedFluxPressure condition does); a zero increment
+          // left the wall ring with half the centripetal/normal support and a radial drift
+          vs[fi] = -HbyA_s[fc.owner].dot(fc.normal);
+          vg[fi] = -HbyA_g[fc.owner].dot(fc.normal);
+          continue;
+        }
         vs[fi] = (phi_s_[fi] - hs[fi]) / fc.length;
         vg[fi] = (phi_g_[fi] - hg[fi]) / fc.length;
       }
@@ -986,7 +993,7 @@ StepReport TwoFluidSolver::advance(double dt) {
     ++times_.iterations;
     rep.iterations = it;
     double da = 0.0, du = 0.0;
-    int worst = 0;
+    int worst = 0, worst_u = 0;
     for (int c = 0; c < n; ++c) {
       const double d = std::abs(f_.alpha_s[c] - a_prev[c]);
       if (d > da) {
@@ -996,9 +1003,18 @@ StepReport TwoFluidSolver::advance(double dt) {
       // velocity change weighted by the solids fraction: massless solids in the freeboard do
       // not decide convergence
       const double wa = std::min(1.0, std::max(f_.alpha_s[c], 0.0) / (0.5 * scene_.particles.alpha_max));
-      du = std::max({du, wa * std::abs(f_.us_x[c] - ux_prev[c]), wa * std::abs(f_.us_y[c] - uy_prev[c])});
+      const double duc = std::max(wa * std::abs(f_.us_x[c] - ux_prev[c]), wa * std::abs(f_.us_y[c] - uy_prev[c]));
+      if (duc > du) {
+        du = duc;
+        worst_u = c;
+      }
     }
     rep.change = std::max(da / scene_.particles.alpha_max, du / u_ref);
+    const bool alpha_worse = da / scene_.particles.alpha_max >= du / u_ref;
+    rep.worst_cell = alpha_worse ? worst : worst_u;
+    rep.worst_quantity = alpha_worse ? "alpha_s" : "u_s";
+    rep.worst_x = mesh_.centroid(rep.worst_cell).x();
+    rep.worst_y = mesh_.centroid(rep.worst_cell).y();
     if (it == 1) first_change = rep.change;
     if (std::getenv("DRUMCAL_DEBUG_ITER")) {
       int cu = 0, cg = 0;
@@ -1022,7 +1038,7 @@ StepReport TwoFluidSolver::advance(double dt) {
       rep.converged = true;
       break;
     }
-    if (it > 2 && rep.change > std::max(1.0, 10.0 * first_change)) {
+    if (rep.change > 1e3 || (it > 2 && rep.change > std::max(1.0, 10.0 * first_change))) {
       // the outer iterations diverge: reject, the caller halves dt
       restore();
       return rep;

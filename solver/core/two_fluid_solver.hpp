@@ -53,6 +53,9 @@ struct StepReport {
   std::string reason;    ///< why the step failed: time, cell, quantity
   int iterations = 0;    ///< outer corrector iterations used
   double change = 0.0;   ///< last relative change
+  int worst_cell = -1;   ///< cell of the largest change of the last iteration
+  std::string worst_quantity;  ///< "alpha_s" or "u_s" (which change was the larger, relatively)
+  double worst_x = 0.0, worst_y = 0.0;  ///< centroid of worst_cell [m]
   bool converged = false;
 };
 

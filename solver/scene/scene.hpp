@@ -108,7 +108,7 @@ struct RegularisationSpec {
   double theta_dilute_alpha = 0.01;
   double theta_max_m2s2 = 0.1;  ///< cap on the algebraic Theta [m2 s-2]
   double plastic_pressure_pa = 1e5;
-  double plastic_onset = 0.61;    ///< alpha_pl, must be < alpha_max
+  double plastic_onset = 0.6;     ///< alpha_pl, must be < alpha_max (0.61 left the initial bed at 0.6 unsupported: 5 mm runs failed within 1 s)
   double plastic_exponent = 2.0;  ///< n
 };
 

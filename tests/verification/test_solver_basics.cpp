@@ -127,13 +127,10 @@ TEST(SolverBasics, DivergenceStopsTheRunWithTimeAndFiniteFields) {
     EXPECT_TRUE(v->allFinite());
   EXPECT_LT(r.last.alpha_s.maxCoeff(), s.particles.alpha_max);
   EXPECT_GE(r.last.alpha_s.minCoeff(), -1e-12);
-  // issue 3 asks that the reason names the cell and the quantity too. A rejection for growing
-  // iterates (TwoFluidSolver::advance returns ok with time unchanged) reaches run_transient
-  // without either: reported to the solver owner (2026-12-14); skip until it names them.
+  // issue 3: the reason names the cell and the quantity too
   const bool names_cell = r.reason.find("cell") != std::string::npos;
-  if (!names_cell)
-    GTEST_SKIP() << "KNOWN SOLVER GAP (reported): divergence reason names the time but no cell/quantity: "
-                 << r.reason;
+  EXPECT_TRUE(names_cell) << r.reason;
+  EXPECT_TRUE(r.reason.find("alpha_s") != std::string::npos || r.reason.find("u_s") != std::string::npos) << r.reason;
 }
 
 TEST(SolverBasics, PackingViolationNamesTimeCellAndQuantity) {
