@@ -274,6 +274,9 @@ def abbreviate(reason):
         what = f"{q.group(1) if q else '?'} non-finite"
     elif "out of [0, alpha_max" in reason:
         what = "alpha_s >= alpha_max" if "alpha_s = -" not in reason else "alpha_s < 0"
+    elif "diverge" in reason:
+        q = re.search(r"of (\S+) in cell", reason)
+        what = f"diverging {q.group(1) if q else '?'}"
     elif "did not converge" in reason:
         what = "no convergence"
     elif "singular" in reason:

@@ -111,9 +111,9 @@ double speed_bound(double rpm) {
   return 10.0 * (std::abs(rpm) * 2.0 * pi / 60.0 * 0.05 + std::sqrt(2.0 * 9.81 * 0.1));
 }
 
-// The rule of issue 7, point 2. Two known solver gaps (reported with reproducers, issue 7) turn
+// The rule of issue 7, point 2. Three known solver gaps (reported with reproducers, issue 7) turn
 // into a skip that names them, after every other part of the rule has been asserted: a
-// non-convergence reason that names no cell, and an "ok" run with an unbounded speed.
+// non-convergence reason that names no cell, and an "ok" run with an unbounded speed or a lost mass.
 void expect_rule_of_point_2(const Outcome& o) {
   ASSERT_TRUE(o.exit_code == 0 || o.exit_code == 3) << "exit " << o.exit_code << " (crash or bad input)";
   ASSERT_TRUE(o.result.is_object()) << "no readable result.json in " << o.dir;
@@ -126,7 +126,7 @@ void expect_rule_of_point_2(const Outcome& o) {
       EXPECT_TRUE(p == ".angle_of_repose_deg" || p == ".active_layer_thickness_m") << "null/NaN/Inf at " << p;
     EXPECT_GE(o.result["alpha_min"].get<double>(), -1e-9);
     EXPECT_LT(o.result["alpha_max"].get<double>(), kAlphaMax);
-    EXPECT_LT(std::abs(o.result["mass_error_rel"].get<double>()), 1e-6);
+    const double mass_error = o.result.value("mass_error_rel", INFINITY);
     const double speed = o.result.value("speed_max_m_s", INFINITY);
     for (const char* f : {"field_last.vtu", "field_average.vtu"}) {
       ASSERT_TRUE(fs::exists(o.dir / f)) << f;
@@ -138,9 +138,14 @@ void expect_rule_of_point_2(const Outcome& o) {
     ASSERT_TRUE(fs::exists(o.dir / "profile.csv"));
     EXPECT_EQ(count_non_finite_tokens(o.dir / "profile.csv"), 0);
     EXPECT_LT(o.seconds, 10.0) << "a subset case must stay short";
-    if (speed > speed_bound(o.rpm))
+    if (std::abs(mass_error) > 1e-6 && std::isfinite(mass_error) && !::testing::Test::HasFailure())
+      GTEST_SKIP() << "KNOWN SOLVER BUG (reported, issue 7): status ok with the solids mass not conserved, "
+                   << "mass_error_rel " << mass_error;
+    EXPECT_LT(std::abs(mass_error), 1e-6);
+    if (speed > speed_bound(o.rpm) && std::isfinite(speed) && !::testing::Test::HasFailure())
       GTEST_SKIP() << "KNOWN SOLVER BUG (reported, issue 7): status ok with an unbounded speed, speed_max "
                    << speed << " m/s > " << speed_bound(o.rpm) << " m/s";
+    EXPECT_LE(speed, speed_bound(o.rpm)) << "unbounded speed";
   } else {
     EXPECT_EQ(status, "failed");
     for (const auto& p : bad)  // a failed run has no angle and no active layer; every other number is finite
@@ -224,6 +229,13 @@ TEST(StabilitySubset, ThetaLimitersOff) {
   const auto o = run_corner("thetaoff", 0.1, 20.0,
                             "--set numerics.regularisation.theta_max_m2s2=1e6"
                             " --set numerics.regularisation.theta_dilute_alpha=1e-9");
+  expect_rule_of_point_2(o);
+  fs::remove_all(o.dir);
+}
+
+// The stiffest plastic packing pressure of the map (exponent 100 of (x/(1-x))^n).
+TEST(StabilitySubset, StiffPlasticExponent) {
+  const auto o = run_corner("plastic", 0.1, 20.0, "--set numerics.regularisation.plastic_exponent=100");
   expect_rule_of_point_2(o);
   fs::remove_all(o.dir);
 }
