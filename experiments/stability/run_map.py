@@ -164,6 +164,9 @@ def cases():
     c.append(case("reg_theta_cap+dilute_off", "regularisation",
                   {REG + "theta_max_m2s2": 1e6, REG + "theta_dilute_alpha": 1e-9}, t=0.2,
                   note="both Theta limiters off"))
+    c.append(case("reg_theta_cap+dilute_off_0.1s", "regularisation",
+                  {REG + "theta_max_m2s2": 1e6, REG + "theta_dilute_alpha": 1e-9}, t=0.1,
+                  note="both Theta limiters off, stopped early"))
     c.append(case("reg_slip1e-9_wallfric60", "regularisation",
                   {REG + "slip_smoothing_ms": 1e-9, "wall.friction_angle_deg": 60.0},
                   note="sharp Coulomb, rough wall"))
