@@ -511,6 +511,20 @@ std::string TwoFluidSolver::check_field(const FlowField& f) const {
       return buf;
     }
   }
+  for (int c = 0; c < f.size(); ++c) {
+    // Speed bound (after the finiteness and alpha checks of every cell): ten times the wall speed plus the free-fall speed across the drum. No flow
+    // of this drum comes near it; a run that does has run away (it would otherwise end "ok").
+    const double u_bound = 10.0 * (std::abs(wall_speed()) + std::sqrt(2.0 * kGravity * 2.0 * mesh_.radius()));
+    const double us = std::hypot(f.us_x[c], f.us_y[c]), ug = std::hypot(f.ug_x[c], f.ug_y[c]);
+    if (us > u_bound || ug > u_bound) {
+      std::snprintf(buf, sizeof buf,
+                    "t = %.6g s: |%s| = %.4g m/s exceeds the bound %.3g m/s (10 (omega R + sqrt(2 g D))) in cell %d at "
+                    "(x, y) = (%.4g, %.4g) m",
+                    time_, us > u_bound ? "u_s" : "u_g", std::max(us, ug), u_bound, c, mesh_.centroid(c).x(),
+                    mesh_.centroid(c).y());
+      return buf;
+    }
+  }
   return "";
 }
 
@@ -1027,7 +1041,24 @@ StepReport TwoFluidSolver::advance(double dt) {
       std::fprintf(stderr, "     at %d: theta %.3e p_s %.3e c_s %.3e mu %.3e K %.3e | max theta %.3e\n", cu, k.theta, k.p_s,
                    k.c_s, k.mu, k.K, f_.theta.maxCoeff());
     }
-    const std::string bad = check_field(f_);
+    std::string bad = check_field(f_);
+    if (bad.empty()) {
+      // Conservation check: the alpha matrix conserves sum alpha V exactly in exact arithmetic;
+      // when dp_s/dalpha is astronomically large (e.g. plastic_exponent = 100) round-off breaks it.
+      double v_new = 0.0, v_old = 0.0;
+      for (int c = 0; c < n; ++c) {
+        v_new += f_.alpha_s[c] * mesh_.area(c);
+        v_old += old.alpha_s[c] * mesh_.area(c);
+      }
+      if (std::abs(v_new - v_old) > 1e-10 * v_old) {
+        char buf[200];
+        std::snprintf(buf, sizeof buf,
+                      "t = %.6g s: the solids volume changed by %.3g (relative) in one step: the alpha system is too "
+                      "ill-conditioned (largest dp_s/dalpha %.3g Pa, cell %d)",
+                      time_, (v_new - v_old) / v_old, cell_[worst].c_s, worst);
+        bad = buf;
+      }
+    }
     if (!bad.empty()) {
       rep.ok = false;
       rep.reason = bad + " (outer iteration " + std::to_string(it) + ")";

@@ -138,13 +138,7 @@ void expect_rule_of_point_2(const Outcome& o) {
     ASSERT_TRUE(fs::exists(o.dir / "profile.csv"));
     EXPECT_EQ(count_non_finite_tokens(o.dir / "profile.csv"), 0);
     EXPECT_LT(o.seconds, 10.0) << "a subset case must stay short";
-    if (std::abs(mass_error) > 1e-6 && std::isfinite(mass_error) && !::testing::Test::HasFailure())
-      GTEST_SKIP() << "KNOWN SOLVER BUG (reported, issue 7): status ok with the solids mass not conserved, "
-                   << "mass_error_rel " << mass_error;
     EXPECT_LT(std::abs(mass_error), 1e-6);
-    if (speed > speed_bound(o.rpm) && std::isfinite(speed) && !::testing::Test::HasFailure())
-      GTEST_SKIP() << "KNOWN SOLVER BUG (reported, issue 7): status ok with an unbounded speed, speed_max "
-                   << speed << " m/s > " << speed_bound(o.rpm) << " m/s";
     EXPECT_LE(speed, speed_bound(o.rpm)) << "unbounded speed";
   } else {
     EXPECT_EQ(status, "failed");
@@ -159,11 +153,7 @@ void expect_rule_of_point_2(const Outcome& o) {
         EXPECT_EQ(count_non_finite_tokens(o.dir / f), 0) << f;
       }
     EXPECT_LT(o.seconds, 10.0) << "a failing case must fail fast";
-    if (!std::regex_search(reason, std::regex("\\bcell [0-9]+"))) {
-      if (reason.find("did not converge") != std::string::npos && !::testing::Test::HasFailure())
-        GTEST_SKIP() << "KNOWN SOLVER GAP (reported, issue 7): the non-convergence reason names no cell: " << reason;
-      ADD_FAILURE() << "the failure reason names no cell: " << reason;
-    }
+    EXPECT_TRUE(std::regex_search(reason, std::regex("\\bcell [0-9]+"))) << "the failure reason names no cell: " << reason;
   }
 }
 }  // namespace
