@@ -515,7 +515,11 @@ std::string TwoFluidSolver::check_field(const FlowField& f) const {
     // Speed bound (after the finiteness and alpha checks of every cell): ten times the wall speed plus the free-fall speed across the drum. No flow
     // of this drum comes near it; a run that does has run away (it would otherwise end "ok").
     const double u_bound = 10.0 * (std::abs(wall_speed()) + std::sqrt(2.0 * kGravity * 2.0 * mesh_.radius()));
-    const double us = std::hypot(f.us_x[c], f.us_y[c]), ug = std::hypot(f.ug_x[c], f.ug_y[c]);
+    // (solids only where they have mass: below alpha_momentum_floor the massless solids of the
+    // freeboard free-fall without bound and carry no flux)
+    const double us = f.alpha_s[c] >= scene_.numerics.regularisation.alpha_momentum_floor
+                          ? std::hypot(f.us_x[c], f.us_y[c]) : 0.0;
+    const double ug = std::hypot(f.ug_x[c], f.ug_y[c]);
     if (us > u_bound || ug > u_bound) {
       std::snprintf(buf, sizeof buf,
                     "t = %.6g s: |%s| = %.4g m/s exceeds the bound %.3g m/s (10 (omega R + sqrt(2 g D))) in cell %d at "
