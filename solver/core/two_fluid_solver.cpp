@@ -118,30 +118,6 @@ double area_below(const std::vector<Eigen::Vector2d>& poly, double h) {
   return 0.5 * a;
 }
 
-/// A face value linearised in the two cells' alpha: value = k + sP alpha_P + sN alpha_N.
-struct FaceValue {
-  double k, sP, sN;
-};
-
-/// Face value of the solids pressure: the harmonic mean of the two cell values (weighted).
-/// At the free surface p_s drops from the bed's value to ~0 across one face; the arithmetic mean
-/// would push the empty cell's (massless) solids with half the bed's pressure, the harmonic mean
-/// puts the whole jump on the bed's surface cell, where the mass is. In the bed, where p_s is
-/// smooth, both agree to second order. Linearised in alpha through p_s = p_s* + c (alpha - alpha*).
-FaceValue solids_pressure_face(double pP, double pN, double cP, double cN, double aP, double aN,
-                               double w) {
-  const double den = w * pN + (1 - w) * pP;
-  if (!(pP > 0) || !(pN > 0) || den <= 0) {
-    // one side empty: the face carries no solids pressure
-    return {0.0, 0.0, 0.0};
-  }
-  const double h = pP * pN / den;
-  // d h / d pP = pN (den - pP (1-w)) / den^2 = pN^2 w / den^2 ; d h / d pN = pP^2 (1-w) / den^2
-  const double sP = pN * pN * w / (den * den) * cP;
-  const double sN = pP * pP * (1 - w) / (den * den) * cN;
-  return {h - sP * aP - sN * aN, sP, sN};
-}
-
 }  // namespace
 
 TwoFluidSolver::TwoFluidSolver(const Scene& scene)
@@ -163,7 +139,7 @@ TwoFluidSolver::TwoFluidSolver(const Scene& scene, DrumMesh mesh)
   f_.resize(n);
   f_.theta.setConstant(scene_.numerics.regularisation.theta_min_m2s2);
   cell_.resize(n);
-  for (auto* g : {&grad_p_, &grad_ps_, &grad_usx_, &grad_usy_, &grad_ugx_, &grad_ugy_})
+  for (auto* g : {&grad_usx_, &grad_usy_, &grad_ugx_, &grad_ugy_})
     g->assign(n, Eigen::Vector2d::Zero());
   phi_s_.assign(mesh_.num_faces(), 0.0);
   phi_g_.assign(mesh_.num_faces(), 0.0);
@@ -311,22 +287,12 @@ void TwoFluidSolver::gradients(const Eigen::VectorXd& q, std::vector<Eigen::Vect
   });
 }
 
-void TwoFluidSolver::solids_pressure_gradient() {
-  grad_ps_ = gauss_gradient(mesh_, [&](const Face& fc) {
-    const int P = fc.owner, N = fc.neighbour;
-    if (N >= 0) return solids_pressure_face(cell_[P].p_s, cell_[N].p_s, 0, 0, 0, 0, fc.weight).k;
-    return cell_[P].p_s + grad_ps_[P].dot(fc.centre - mesh_.centroid(P));
-  });
-}
-
 void TwoFluidSolver::update_closures(double dt, bool update_theta) {
-  gradients(f_.p, grad_p_, 1);
   gradients(f_.us_x, grad_usx_, 2);
   gradients(f_.us_y, grad_usy_, 3);
   gradients(f_.ug_x, grad_ugx_, 4);
   gradients(f_.ug_y, grad_ugy_, 5);
   compute_closures(dt, update_theta);
-  solids_pressure_gradient();
 }
 
 void TwoFluidSolver::refresh_closures() {
@@ -401,25 +367,8 @@ void TwoFluidSolver::compute_closures(double dt, bool update_theta) {
            ktgf::mu_s_kinetic(a, rho, d, e, k.g0, theta) + fr.mu_fr;
     k.mu_kc = k.mu - fr.mu_fr;
     k.lam = ktgf::lambda_s(a, rho, d, e, k.g0, theta);
-    k.a_s = rho * std::max(a, reg.alpha_momentum_floor) / dt;
-    k.a_g = rho_g * std::max(1.0 - a, reg.alpha_momentum_floor) / dt;
-  }
-  // Viscous part of the momentum "diagonal" per unit volume (for momentum interpolation).
-  std::vector<double> vs(n, 0.0), vg(n, 0.0);
-  for (const Face& fc : mesh_.faces()) {
-    const int Pc = fc.owner, N = fc.neighbour;
-    if (N < 0) continue;
-    const double ms = harmonic(std::max(f.alpha_s[Pc], 0.0) * cell_[Pc].mu,
-                               std::max(f.alpha_s[N], 0.0) * cell_[N].mu) * fc.length / fc.dist;
-    const double mg = mu_g * fc.length / fc.dist;
-    vs[Pc] += ms;
-    vs[N] += ms;
-    vg[Pc] += mg;
-    vg[N] += mg;
   }
   for (int c = 0; c < n; ++c) {
-    cell_[c].a_s += vs[c] / mesh_.area(c);
-    cell_[c].a_g += vg[c] / mesh_.area(c);
     f_.p_s[c] = cell_[c].p_s;
     f_.mu_s[c] = cell_[c].mu;
     if (algebraic) f_.theta[c] = cell_[c].theta;

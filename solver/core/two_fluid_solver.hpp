@@ -101,7 +101,7 @@ class TwoFluidSolver {
 
  private:
   struct Cell {
-    double g0, dg0, p_s, c_s, p_kin, p_fr, mu, mu_kc, lam, K, theta, a_s, a_g;
+    double g0, dg0, p_s, c_s, p_kin, p_fr, mu, mu_kc, lam, K, theta;
   };
   /// update_theta: recompute the algebraic Theta (once per step: it is lagged by one step so that
   /// the Theta -> p_s -> velocity -> strain feedback cannot run away within the Picard iterations).
@@ -125,7 +125,6 @@ class TwoFluidSolver {
   bool solve_alpha(double dt, const FlowField& old, const std::vector<double>& Dsps);
   void solve_theta_transport(double dt, const FlowField& old);
   void gradients(const Eigen::VectorXd& q, std::vector<Eigen::Vector2d>& g, int kind) const;
-  void solids_pressure_gradient();
   Eigen::Vector2d wall_velocity(const Eigen::Vector2d& x) const;
   std::string check_field(const FlowField& f) const;
 
@@ -137,7 +136,7 @@ class TwoFluidSolver {
   std::unique_ptr<WallModel> wall_;
   std::unique_ptr<DragModel> drag_;
   std::vector<Cell> cell_;
-  std::vector<Eigen::Vector2d> grad_p_, grad_ps_, grad_usx_, grad_usy_, grad_ugx_, grad_ugy_;
+  std::vector<Eigen::Vector2d> grad_usx_, grad_usy_, grad_ugx_, grad_ugy_;
   struct LinearSolvers;
   std::unique_ptr<LinearSolvers> ls_;
   PhaseTimes times_;
