@@ -211,9 +211,7 @@ void TwoFluidSolver::initialise_lithostatic_bed() {
     for (int it = 0; it < 80; ++it) {
       const double a = 0.5 * (lo + hi);
       const auto g0 = ktgf::g0_ogawa_regularised(a, P.alpha_max, reg.g0_alpha_ratio);
-      const double pl = ktgf::plastic_pressure(a, reg.plastic_pressure_pa, reg.plastic_onset, P.alpha_max,
-                                               reg.plastic_exponent).value;
-      (ktgf::solids_pressure(a, rho, P.restitution, g0.value, th) + pl < load ? lo : hi) = a;
+      (granular_pressure(a, g0, th).value < load ? lo : hi) = a;
     }
     return 0.5 * (lo + hi);
   };
@@ -287,22 +285,27 @@ void TwoFluidSolver::gradients(const Eigen::VectorXd& q, std::vector<Eigen::Vect
   });
 }
 
-void TwoFluidSolver::update_closures(double dt, bool update_theta) {
+void TwoFluidSolver::update_closures(bool update_theta) {
   gradients(f_.us_x, grad_usx_, 2);
   gradients(f_.us_y, grad_usy_, 3);
   gradients(f_.ug_x, grad_ugx_, 4);
   gradients(f_.ug_y, grad_ugy_, 5);
-  compute_closures(dt, update_theta);
-}
-
-void TwoFluidSolver::refresh_closures() {
-  update_closures(scene_.numerics.dt_s, true);
-  // face fluxes consistent with the cell velocities (initial or warm-start fields)
+  compute_closures(update_theta);
+  // face alpha_s of the mixture continuity and the face forces (linear interpolation)
   for (int fi = 0; fi < mesh_.num_faces(); ++fi) {
     const Face& fc = mesh_.face(fi);
     const int P = fc.owner, N = fc.neighbour;
     alpha_face_[fi] = N < 0 ? std::max(f_.alpha_s[P], 0.0)
                             : std::max(fc.weight * f_.alpha_s[P] + (1 - fc.weight) * f_.alpha_s[N], 0.0);
+  }
+}
+
+void TwoFluidSolver::refresh_closures() {
+  update_closures(true);
+  // face fluxes consistent with the cell velocities (initial or warm-start fields)
+  for (int fi = 0; fi < mesh_.num_faces(); ++fi) {
+    const Face& fc = mesh_.face(fi);
+    const int P = fc.owner, N = fc.neighbour;
     if (N < 0) {
       phi_s_[fi] = phi_g_[fi] = 0.0;
       continue;
@@ -315,7 +318,7 @@ void TwoFluidSolver::refresh_closures() {
   }
 }
 
-void TwoFluidSolver::compute_closures(double dt, bool update_theta) {
+void TwoFluidSolver::compute_closures(bool update_theta) {
   const FlowField& f = f_;
   const auto& P = scene_.particles;
   const auto& reg = scene_.numerics.regularisation;
@@ -353,11 +356,8 @@ void TwoFluidSolver::compute_closures(double dt, bool update_theta) {
       theta = std::min(theta, reg.theta_max_m2s2);
     }
     k.theta = theta;
-    // granular pressure: Eq. (17) plus the plastic packing regularisation (ktgf.hpp)
-    const ktgf::ValueSlope ppl = ktgf::plastic_pressure(a, reg.plastic_pressure_pa, reg.plastic_onset, amax,
-                                                        reg.plastic_exponent);
-    const double p_kin = ktgf::solids_pressure(a, rho, e, k.g0, theta) + ppl.value;
-    const double c_kin = ktgf::dsolids_pressure_dalpha(a, rho, e, k.g0, k.dg0, theta) + ppl.slope;
+    const ktgf::ValueSlope pk = granular_pressure(a, g0, theta);
+    const double p_kin = pk.value, c_kin = pk.slope;
     const FrictionalStress fr = friction_->evaluate({a, p_kin, i2d_planar(dxx, dyy, dxy)});
     k.p_s = p_kin + fr.p_fr;
     k.c_s = c_kin + fr.dp_fr_dalpha;
@@ -734,20 +734,24 @@ void TwoFluidSolver::solve_pressure(const std::vector<double>& phi0_s, const std
   times_.pressure += now_s() - t0;
 }
 
-ktgf::ValueSlope TwoFluidSolver::solids_pressure_at(int c, double alpha) const {
-  // p_s(alpha) of cell c at its current Theta: Eq. (17) + the plastic packing pressure + the
-  // frictional model's pressure (Eq. 23 for johnson_jackson); the slope is d/dalpha at fixed Theta.
+ktgf::ValueSlope TwoFluidSolver::granular_pressure(double a, const ktgf::ValueSlope& g0, double theta) const {
   const auto& P = scene_.particles;
   const auto& reg = scene_.numerics.regularisation;
-  const double a = std::max(alpha, 0.0), th = cell_[c].theta;
-  const ktgf::ValueSlope g0 = ktgf::g0_ogawa_regularised(a, P.alpha_max, reg.g0_alpha_ratio);
   const ktgf::ValueSlope pl = ktgf::plastic_pressure(a, reg.plastic_pressure_pa, reg.plastic_onset, P.alpha_max,
                                                      reg.plastic_exponent);
-  const double p_kin = ktgf::solids_pressure(a, P.density_kgm3, P.restitution, g0.value, th) + pl.value;
-  const double c_kin =
-      ktgf::dsolids_pressure_dalpha(a, P.density_kgm3, P.restitution, g0.value, g0.slope, th) + pl.slope;
-  const FrictionalStress fr = friction_->evaluate({a, p_kin, reg.i2d_floor_s2});
-  return {p_kin + fr.p_fr, c_kin + fr.dp_fr_dalpha};
+  return {ktgf::solids_pressure(a, P.density_kgm3, P.restitution, g0.value, theta) + pl.value,
+          ktgf::dsolids_pressure_dalpha(a, P.density_kgm3, P.restitution, g0.value, g0.slope, theta) + pl.slope};
+}
+
+ktgf::ValueSlope TwoFluidSolver::solids_pressure_at(int c, double alpha) const {
+  // p_s(alpha) of cell c at its current Theta: granular pressure + the frictional model's pressure
+  // (Eq. 23 for johnson_jackson); the slope is d/dalpha at fixed Theta.
+  const auto& reg = scene_.numerics.regularisation;
+  const double a = std::max(alpha, 0.0);
+  const ktgf::ValueSlope pk =
+      granular_pressure(a, ktgf::g0_ogawa_regularised(a, scene_.particles.alpha_max, reg.g0_alpha_ratio), cell_[c].theta);
+  const FrictionalStress fr = friction_->evaluate({a, pk.value, reg.i2d_floor_s2});
+  return {pk.value + fr.p_fr, pk.slope + fr.dp_fr_dalpha};
 }
 
 bool TwoFluidSolver::solve_alpha(double dt, const FlowField& old, const std::vector<double>& Dsps) {
@@ -853,18 +857,13 @@ StepReport TwoFluidSolver::advance(double dt) {
   std::vector<double> A_s, A_g, Dsp(nf, 0.0), Dgp(nf, 0.0), Dsps(nf, 0.0), phi0_s(nf, 0.0), phi0_g(nf, 0.0);
   std::vector<double> hs(nf, 0.0), hg(nf, 0.0), Fs, Fg;
   double first_change = 0.0;
+  const double v_old = solids_volume();
   for (int it = 1; it <= num.max_nonlinear_iterations; ++it) {
     const Eigen::VectorXd a_prev = f_.alpha_s, ux_prev = f_.us_x, uy_prev = f_.us_y;
     const Eigen::VectorXd gx_prev = f_.ug_x, gy_prev = f_.ug_y, p_prev = f_.p;
     const std::vector<double> phis_prev = phi_s_, phig_prev = phi_g_;
     double t0 = now_s();
-    update_closures(dt, /*update_theta=*/it == 1);
-    for (int fi = 0; fi < nf; ++fi) {
-      const Face& fc = mesh_.face(fi);
-      alpha_face_[fi] = fc.neighbour < 0 ? f_.alpha_s[fc.owner]
-                                         : fc.weight * f_.alpha_s[fc.owner] + (1 - fc.weight) * f_.alpha_s[fc.neighbour];
-      alpha_face_[fi] = std::max(alpha_face_[fi], 0.0);
-    }
+    update_closures(/*update_theta=*/it == 1);
     times_.closures += now_s() - t0;
     predict_momentum(true, dt, old, HbyA_s, A_s);
     if (!HbyA_s.empty()) predict_momentum(false, dt, old, HbyA_g, A_g);
@@ -983,7 +982,8 @@ StepReport TwoFluidSolver::advance(double dt) {
     rep.worst_x = mesh_.centroid(rep.worst_cell).x();
     rep.worst_y = mesh_.centroid(rep.worst_cell).y();
     if (it == 1) first_change = rep.change;
-    if (std::getenv("DRUMCAL_DEBUG_ITER")) {
+    static const bool debug_iterations = std::getenv("DRUMCAL_DEBUG_ITER") != nullptr;
+    if (debug_iterations) {
       int cu = 0, cg = 0;
       const double us = std::sqrt((f_.us_x.array().square() + f_.us_y.array().square()).maxCoeff(&cu));
       const double ug = std::sqrt((f_.ug_x.array().square() + f_.ug_y.array().square()).maxCoeff(&cg));
@@ -998,11 +998,7 @@ StepReport TwoFluidSolver::advance(double dt) {
     if (bad.empty()) {
       // Conservation check: the alpha matrix conserves sum alpha V exactly in exact arithmetic;
       // when dp_s/dalpha is astronomically large (e.g. plastic_exponent = 100) round-off breaks it.
-      double v_new = 0.0, v_old = 0.0;
-      for (int c = 0; c < n; ++c) {
-        v_new += f_.alpha_s[c] * mesh_.area(c);
-        v_old += old.alpha_s[c] * mesh_.area(c);
-      }
+      const double v_new = solids_volume();
       if (std::abs(v_new - v_old) > 1e-10 * v_old) {
         char buf[200];
         std::snprintf(buf, sizeof buf,

@@ -104,10 +104,10 @@ class TwoFluidSolver {
     double g0, dg0, p_s, c_s, p_kin, p_fr, mu, mu_kc, lam, K, theta;
   };
   /// update_theta: recompute the algebraic Theta (once per step: it is lagged by one step so that
-  /// the Theta -> p_s -> velocity -> strain feedback cannot run away within the Picard iterations).
-  void compute_closures(double dt, bool update_theta);
-  /// Gradients of the current field, closures, then the solids-pressure gradient.
-  void update_closures(double dt, bool update_theta);
+  /// the Theta -> p_s -> velocity -> strain feedback cannot run away within the outer iterations).
+  void compute_closures(bool update_theta);
+  /// Velocity gradients of the current field, the closures, then the face alpha_s.
+  void update_closures(bool update_theta);
   /// The wall model at a wall face for the current field; slip = solids slip along the tangent.
   WallResponse wall_response(const Face& fc, double& slip) const;
   /// Momentum predictor of one phase (solids = true) for both components; returns HbyA and
@@ -120,6 +120,9 @@ class TwoFluidSolver {
   std::vector<Eigen::Vector2d> reconstruct(const std::vector<double>& v) const;
   void solve_pressure(const std::vector<double>& phi0_s, const std::vector<double>& phi0_g,
                       const std::vector<double>& Dsp, const std::vector<double>& Dgp);
+  /// Granular pressure, Eq. (17) + the plastic packing pressure (ktgf::plastic_pressure), and
+  /// its slope d/dalpha at fixed theta; g0 = the regularised Eq. (18) at a. [Pa]
+  ktgf::ValueSlope granular_pressure(double a, const ktgf::ValueSlope& g0, double theta) const;
   /// p_s and dp_s/dalpha of cell c at alpha, with the cell's current Theta.
   ktgf::ValueSlope solids_pressure_at(int c, double alpha) const;
   bool solve_alpha(double dt, const FlowField& old, const std::vector<double>& Dsps);
