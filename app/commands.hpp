@@ -18,4 +18,5 @@ void register_ensemble(CLI::App& app);
 void register_fit(CLI::App& app);
 void register_targets(CLI::App& app);
 void register_run(CLI::App& app);
+void register_fidelity(CLI::App& app);
 }  // namespace drumcal::app

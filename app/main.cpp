@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   drumcal::app::register_fit(app);
   drumcal::app::register_targets(app);
   drumcal::app::register_run(app);
+  drumcal::app::register_fidelity(app);
 
   try {
     app.parse(argc, argv);

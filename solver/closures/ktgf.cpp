@@ -30,6 +30,14 @@ ValueSlope g0_ogawa_regularised(double alpha, double alpha_max, double ratio) {
   return {gc + sc * (alpha - alpha_c), sc};
 }
 
+double theta_dilute_cutoff(double alpha, double a_d, double b, double theta_eq, double theta_min) {
+  if (alpha <= a_d) return theta_min;
+  if (alpha >= a_d * (1.0 + b)) return theta_eq;
+  const double x = (alpha - a_d) / (b * a_d);
+  const double s = x * x * (3.0 - 2.0 * x);
+  return std::exp(std::log(theta_min) + s * (std::log(theta_eq) - std::log(theta_min)));
+}
+
 double theta_floored(double theta, double theta_min) { return std::max(theta, theta_min); }
 
 ValueSlope plastic_pressure(double alpha, double p_pl, double alpha_pl, double alpha_max, double n) {

@@ -29,6 +29,14 @@ ValueSlope g0_ogawa_regularised(double alpha, double alpha_max, double ratio);
 /// Granular temperature floor `numerics.regularisation.theta_min_m2s2`: max(theta, theta_min).
 double theta_floored(double theta, double theta_min);
 
+/// Regularisation `numerics.regularisation.theta_dilute_alpha` (a_d) and `theta_dilute_blend` (b)
+/// of the algebraic Theta: dilute cells carry no fluctuation energy, Theta = theta_min for
+/// alpha <= a_d, the local equilibrium theta_eq for alpha >= a_d (1 + b), and in between the
+/// geometric blend ln Theta = ln theta_min + s (ln theta_eq - ln theta_min), s = smoothstep of
+/// (alpha - a_d) / (b a_d). b = 0 is the sharp cut (a surface cell's Theta then jumps between its
+/// floor and its equilibrium from one step to the next); a_d -> 0 recovers theta_eq for alpha > 0.
+double theta_dilute_cutoff(double alpha, double a_d, double b, double theta_eq, double theta_min);
+
 /// Regularisation `numerics.regularisation.plastic_*`: a plastic packing pressure
 ///   p_pl = P_pl (x / (1 - x))^n,  x = (alpha - alpha_pl) / (alpha_max - alpha_pl), for alpha > alpha_pl,
 /// else 0; it diverges at alpha_max (continued linearly above x = 1 - 1e-6 to stay finite),

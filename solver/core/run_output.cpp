@@ -26,6 +26,10 @@ std::string result_json(const Scene& scene, const RunResult& r) {
   else if (!r.diagnostics.ok) j["diagnostics_reason"] = r.diagnostics.reason;
   j["mode"] = r.mode;
   if (!r.mode_reason.empty()) j["mode_reason"] = r.mode_reason;
+  if (r.steady_map_evaluations > 0) {
+    j["steady_map_evaluations"] = r.steady_map_evaluations;
+    j["steady_residual"] = r.steady_residual;
+  }
   if (!r.steady_note.empty()) j["steadiness"] = r.steady_note;
   j["scene"] = scene.source_file;
   j["rpm"] = scene.operation.rpm;

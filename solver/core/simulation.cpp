@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "core/steady_solver.hpp"
 #include "output/progress.hpp"
 
 namespace drumcal {
@@ -35,20 +36,80 @@ void scale(FlowField& f, double s) {
 }
 }  // namespace
 
+bool initialise_run(TwoFluidSolver& solver, const Scene& scene, const RunOptions& options) {
+  if (options.initial && options.initial->size() == solver.mesh().num_cells()) {
+    solver.field() = *options.initial;
+    solver.refresh_closures();
+    return true;
+  }
+  if (scene.numerics.initial_bed == "lithostatic")
+    solver.initialise_lithostatic_bed();
+  else
+    solver.initialise_flat_bed();
+  return false;
+}
+
+RunResult run_steady(const Scene& scene, const RunOptions& options) {
+  const auto t_start = std::chrono::steady_clock::now();
+  TwoFluidSolver solver(scene);
+  const bool warm = initialise_run(solver, scene, options);
+  const double v0 = solver.solids_volume();
+  const SteadyReport sr = solve_steady(solver, warm, options.progress);
+  char buf[400];
+  std::snprintf(buf, sizeof buf, "KINSOL %s on the pseudo-time map (dt %.3g s)%s: %ld map evaluations (%ld spin-up), %ld iterations, residual %.3g (numerics.steady_tol %.3g)",
+                sr.method == "anderson" ? "Anderson-accelerated fixed point" : "Newton-GMRES",
+                scene.numerics.steady_pseudo_dt_s > 0 ? scene.numerics.steady_pseudo_dt_s : scene.numerics.dt_s,
+                warm ? ", warm start" : "", sr.map_evaluations, sr.spinup_steps, sr.iterations, sr.residual,
+                scene.numerics.steady_tol);
+  RunResult res;
+  if (sr.converged) {
+    const DrumMesh& mesh = solver.mesh();
+    res.ok = true;
+    res.mode = "steady";
+    res.mode_reason = std::string("steady state found: ") + buf;
+    res.last = solver.field();
+    res.average = res.last;
+    res.cells = mesh.num_cells();
+    res.steps = sr.map_evaluations;
+    res.simulated_time_s = solver.time();
+    res.mass_error_rel = (solver.solids_volume() - v0) / v0;
+    res.alpha_min = res.last.alpha_s.minCoeff();
+    res.alpha_max = res.last.alpha_s.maxCoeff();
+    for (int c = 0; c < mesh.num_cells(); ++c)
+      res.speed_max = std::max(res.speed_max, std::hypot(res.last.us_x[c], res.last.us_y[c]));
+    res.phase_times = solver.phase_times();
+    res.diagnostics = compute_bed_diagnostics(mesh, res.average.alpha_s, res.average.us_x, res.average.us_y,
+                                              scene.operation.omega(), scene.diagnostics);
+  } else {
+    // No steady state within reach: transient averaging with automatic steadiness, from the
+    // best iterate (it has done the spin-up), and the reason in result.json.
+    Scene ts = scene;
+    ts.numerics.mode = "transient";
+    ts.numerics.auto_steady = true;
+    const FlowField start = solver.field();
+    RunOptions o = options;
+    const bool usable = start.alpha_s.allFinite() && sr.map_evaluations > 0;
+    if (usable) o.initial = &start;
+    res = run_transient(ts, o);
+    res.mode = "transient";
+    res.mode_reason = "steady solve did not converge (" + sr.reason + "; " + buf +
+                      "): transient run with automatic steadiness" + (usable ? " from its best iterate" : "");
+    res.steps += sr.map_evaluations;
+  }
+  res.steady_map_evaluations = sr.map_evaluations;
+  res.steady_residual = sr.residual;
+  res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  return res;
+}
+
 RunResult run_transient(const Scene& scene, const RunOptions& options) {
+  if (scene.numerics.mode == "steady") return run_steady(scene, options);
   const auto t_start = std::chrono::steady_clock::now();
   RunResult res;
   TwoFluidSolver solver(scene);
   const DrumMesh& mesh = solver.mesh();
   res.cells = mesh.num_cells();
-  if (options.initial && options.initial->size() == mesh.num_cells()) {
-    solver.field() = *options.initial;
-    solver.refresh_closures();
-  } else if (scene.numerics.initial_bed == "lithostatic") {
-    solver.initialise_lithostatic_bed();
-  } else {
-    solver.initialise_flat_bed();
-  }
+  initialise_run(solver, scene, options);
   const double v0 = solver.solids_volume();
   const double t_end = scene_end_time(scene);
   const double period = scene_period(scene);
@@ -68,12 +129,7 @@ RunResult run_transient(const Scene& scene, const RunOptions& options) {
 
   // Automatic steadiness (numerics.auto_steady): windows of steady_window_revolutions, each with
   // its own time average and diagnostics; two consecutive windows that agree end the run.
-  // numerics.mode = "steady": the direct steady solve (SUNDIALS KINSOL, issue 4) is not available
-  // yet, so the run falls back to transient averaging with automatic steadiness and says so.
-  const bool auto_steady = num.auto_steady || num.mode == "steady";
-  if (num.mode == "steady")
-    res.mode_reason = "steady mode requested; the direct steady solve is not implemented yet: transient run with "
-                      "automatic steadiness (numerics.steady_*)";
+  const bool auto_steady = num.auto_steady;
   const double window = num.steady_window_revolutions * period;
   FlowField win_sum;
   win_sum.resize(mesh.num_cells());

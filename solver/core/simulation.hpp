@@ -35,6 +35,8 @@ struct RunResult {
   double averaged_time_s = 0.0;
   double alpha_min = 0.0, alpha_max = 0.0, speed_max = 0.0;
   PhaseTimes phase_times;
+  long steady_map_evaluations = 0;  ///< steady mode: pseudo-time map evaluations (spin-up included)
+  double steady_residual = 0.0;     ///< steady mode: final max scaled |G(x) - x|
 };
 
 struct RunOptions {
@@ -47,6 +49,16 @@ struct RunOptions {
 double scene_end_time(const Scene& s);
 double scene_period(const Scene& s);
 
+/// Transient run: time loop, averaging, automatic steadiness. A scene in numerics.mode =
+/// "steady" is handed to run_steady (so every caller gets the scene's mode).
 RunResult run_transient(const Scene& scene, const RunOptions& options = {});
+
+/// Steady mode (core/steady_solver.hpp): KINSOL on the step's pseudo-time map; where it does not
+/// converge (no steady state, stall) a transient run with automatic steadiness from the best
+/// iterate, with mode = "transient" and the reason in mode_reason.
+RunResult run_steady(const Scene& scene, const RunOptions& options = {});
+
+/// The solver's initial state: options.initial (warm start; returns true), or the scene's bed.
+bool initialise_run(TwoFluidSolver& solver, const Scene& scene, const RunOptions& options);
 
 }  // namespace drumcal

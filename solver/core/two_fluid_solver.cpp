@@ -135,6 +135,7 @@ TwoFluidSolver::TwoFluidSolver(const Scene& scene, DrumMesh mesh)
                                                scene_.particles.density_kgm3, scene_.wall,
                                                scene_.numerics.regularisation});
   drag_ = make_drag_model(scene_.models.drag.model);
+  num_stab_ = scene_.numerics.stress_stabilisation;
   const int n = mesh_.num_cells();
   f_.resize(n);
   f_.theta.setConstant(scene_.numerics.regularisation.theta_min_m2s2);
@@ -344,10 +345,13 @@ void TwoFluidSolver::compute_closures(bool update_theta) {
       // fluctuation energy: there the local balance degenerates (dissipation ~ alpha^2, production
       // ~ alpha: the freeboard reached Theta ~ 1 m2/s2 and its p_s blew particles off the bed),
       // as MFiX also cuts Theta off below its dilute threshold.
-      const double th_eq = a > reg.theta_dilute_alpha
-                               ? ktgf::theta_floored(ktgf::theta_algebraic(a, rho, d, e, k.g0, k.K, DD, trD),
-                                                     reg.theta_min_m2s2)
-                               : reg.theta_min_m2s2;
+      const double th_eq =
+          a > reg.theta_dilute_alpha
+              ? ktgf::theta_dilute_cutoff(
+                    a, reg.theta_dilute_alpha, reg.theta_dilute_blend,
+                    ktgf::theta_floored(ktgf::theta_algebraic(a, rho, d, e, k.g0, k.K, DD, trD), reg.theta_min_m2s2),
+                    reg.theta_min_m2s2)
+              : reg.theta_min_m2s2;
       // Geometric under-relaxation within the Picard iterations (the fixed point is unchanged).
       theta = std::sqrt(theta * th_eq);
       // Cap numerics.regularisation.theta_max_m2s2: spurious strain rates in the thin cells of
@@ -572,6 +576,7 @@ void TwoFluidSolver::predict_momentum(bool solids, double dt, const FlowField& o
     G.row(0) = w * gx[P].transpose() + (1 - w) * gx[N].transpose();
     G.row(1) = w * gy[P].transpose() + (1 - w) * gy[N].transpose();
     double mu_f, cn;  // shear coefficient and the extra implicit normal-normal coefficient
+    double stab_mu = 0.0;  // scale of the lagged stress parts: mu_f + |bulk_f|
     Eigen::Vector2d lag;
     if (solids) {
       const double aP = std::max(f_.alpha_s[P], 0.0), aN = std::max(f_.alpha_s[N], 0.0);
@@ -582,6 +587,7 @@ void TwoFluidSolver::predict_momentum(bool solids, double dt, const FlowField& o
       // mu_f du_n/dt lagged.
       const double bulk_f = harmonic(aP * cell_[P].lam, aN * cell_[N].lam) - 2.0 / 3.0 * mu_f;
       cn = (mu_f + bulk_f) * A / dist;
+      stab_mu = mu_f + std::abs(bulk_f);
       const Eigen::Vector2d tf(-fc.normal.y(), fc.normal.x());
       lag = (bulk_f * tf.dot(G * tf)) * nA + (mu_f * fc.normal.dot(G * tf)) * A * tf;
     } else {
@@ -590,15 +596,22 @@ void TwoFluidSolver::predict_momentum(bool solids, double dt, const FlowField& o
       cn = 0.0;
       lag = mu_f * (G.transpose() * fc.normal * A) - 2.0 / 3.0 * mu_f * G.trace() * nA;
     }
-    const double cs = mu_f * A / dist;
+    // Stabilisation of the lagged stress parts (numerics.stress_stabilisation = beta): an extra
+    // implicit face Laplacian beta (mu_f + |bulk_f|) A / dist (u_P - u_N), minus the same on the
+    // lagged iterate (both-sides diffusion). It cancels at a fixed point of the step (a steady state
+    // is unchanged) and damps the per-step oscillation of the lagged frictional stresses in the
+    // packed bed, whose explicit limit rho alpha dx^2 / mu is ~4e-4 s at 10 mm for mu = k p_s.
+    const double cstab = num_stab_ * stab_mu * A / dist;
+    const double cs = mu_f * A / dist + cstab;
     for (int d = 0; d < 2; ++d) {
       const int rP = 2 * P + d, rN = 2 * N + d;
       add(rP, rP, cs);
       add(rP, rN, -cs);
       add(rN, rN, cs);
       add(rN, rP, -cs);
-      b[rP] += lag[d];
-      b[rN] -= lag[d];
+      const double ul = cstab * ((d == 0 ? ux[P] : uy[P]) - (d == 0 ? ux[N] : uy[N]));
+      b[rP] += lag[d] + ul;
+      b[rN] -= lag[d] + ul;
       for (int e = 0; e < 2 && solids; ++e) {  // (all entries, zero or not: fixed pattern)
         const double c2 = cn * fc.normal[d] * fc.normal[e];
         add(rP, 2 * P + e, c2);

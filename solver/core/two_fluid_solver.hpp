@@ -97,7 +97,17 @@ class TwoFluidSolver {
   /// Closures at the current field (p_s, mu_s, Theta for the algebraic form) without a step.
   void refresh_closures();
   const PhaseTimes& phase_times() const { return times_; }
+  /// Face phase fluxes U_f.n A_f [m2/s] (owner -> neighbour): with the cell fields, the state the
+  /// next step starts from (the steady solver's map x -> G(x) carries them).
+  const std::vector<double>& solids_flux() const { return phi_s_; }
+  const std::vector<double>& gas_flux() const { return phi_g_; }
+  void set_fluxes(const std::vector<double>& solids, const std::vector<double>& gas) {
+    phi_s_ = solids;
+    phi_g_ = gas;
+  }
   double wall_speed() const { return scene_.operation.omega() * mesh_.radius(); }
+  /// Strength beta of the stabilisation of the lagged stress parts (see predict_momentum).
+  void set_stress_stabilisation(double beta) { num_stab_ = beta; }
 
  private:
   struct Cell {
@@ -133,6 +143,7 @@ class TwoFluidSolver {
 
   Scene scene_;
   DrumMesh mesh_;
+  double num_stab_ = 0.0;  ///< numerics.stress_stabilisation (or steady_stress_stabilisation in the steady map)
   FlowField f_;
   double time_ = 0.0;
   std::unique_ptr<FrictionalViscosity> friction_;

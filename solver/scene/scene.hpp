@@ -106,6 +106,7 @@ struct RegularisationSpec {
   /// P_pl ((alpha - alpha_pl) / (alpha_max - alpha_pl))^n above alpha_pl; 0 switches it off.
   /// Algebraic Theta: alpha_s below which Theta = Theta_min (freeboard) [-]
   double theta_dilute_alpha = 0.01;
+  double theta_dilute_blend = 0.0;  ///< width b of the smooth cut above theta_dilute_alpha, relative (0 = sharp)
   double theta_max_m2s2 = 0.1;  ///< cap on the algebraic Theta [m2 s-2]
   double plastic_pressure_pa = 1e5;
   double plastic_onset = 0.6;     ///< alpha_pl, must be < alpha_max (0.61 left the initial bed at 0.6 unsupported: 5 mm runs failed within 1 s)
@@ -133,8 +134,21 @@ struct NumericsSpec {
   double steady_angle_tol_deg = 0.3;
   double steady_profile_tol = 0.1;
   double relaxation = 1.0;  ///< under-relaxation of the outer iterations after the first (1 = none)
-  double steady_tol = 1e-6;        ///< numerics.steady_tol: steady-mode residual tolerance
-  int max_steady_iterations = 200; ///< numerics.max_steady_iterations
+  // Steady mode (numerics.mode = "steady", core/steady_solver.hpp): the steady state of the
+  // step's own backward-Euler map x -> G(x) found by SUNDIALS KINSOL.
+  double steady_tol = 1e-4;        ///< numerics.steady_tol: max scaled change of the map G(x) - x
+  int max_steady_iterations = 400; ///< numerics.max_steady_iterations: map evaluations (KINSOL iterations)
+  std::string steady_method = "anderson";  ///< numerics.steady_method: "anderson" or "newton_krylov"
+  int steady_anderson_depth = 8;   ///< numerics.steady_anderson_depth: Anderson memory m
+  double steady_anderson_damping = 1.0;  ///< numerics.steady_anderson_damping: beta (1 = undamped)
+  double steady_pseudo_dt_s = 0.0; ///< numerics.steady_pseudo_dt_s: step of the map (0 = numerics.dt_s)
+  double steady_spinup_revolutions = 0.1;  ///< numerics.steady_spinup_revolutions: plain steps before acceleration (cold start)
+  /// numerics.steady_stress_stabilisation: beta in the steady map (4 lowered the map's per-step
+  /// residual floor ~3x at 10 mm; the steady state does not depend on it)
+  double steady_stress_stabilisation = 4.0;
+  /// numerics.stress_stabilisation: beta of the stabilisation of the lagged solids stress parts
+  /// (TwoFluidSolver::predict_momentum); cancels at a steady state, changes transients.
+  double stress_stabilisation = 0.0;
   RegularisationSpec regularisation;
 };
 

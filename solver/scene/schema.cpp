@@ -235,10 +235,34 @@ std::vector<KeyInfo> build_keys() {
                         Range{0.0, true, 1.0, false},
                         "under-relaxation of the outer iterations after the first (1 = none)"));
   k.push_back(float_key("numerics.steady_tol", DRUMCAL_MEMBER(numerics.steady_tol), "-", open01,
-                        "relative residual tolerance of the steady solve"));
+                        "steady mode: tolerance on the largest scaled change G(x) - x of one "
+                        "pseudo-time step (alpha_s / alpha_max, u / (omega R), p / (rho_s g D))"));
   k.push_back(int_key("numerics.max_steady_iterations",
                       DRUMCAL_MEMBER(numerics.max_steady_iterations),
-                      Range{1.0, false, 1e9, false}, "iterations of the steady solve"));
+                      Range{1.0, false, 1e9, false}, "steady mode: map evaluations (KINSOL iterations) "
+                      "before the run falls back to transient averaging"));
+  k.push_back(enum_key("numerics.steady_method", DRUMCAL_MEMBER(numerics.steady_method),
+                       {"anderson", "newton_krylov"},
+                       "steady mode: KINSOL Anderson-accelerated fixed point on the pseudo-time map, "
+                       "or KINSOL Newton-GMRES on x - G(x)"));
+  k.push_back(int_key("numerics.steady_anderson_depth", DRUMCAL_MEMBER(numerics.steady_anderson_depth),
+                      Range{0.0, false, 100.0, false}, "steady mode: Anderson memory (0 = plain fixed point)"));
+  k.push_back(float_key("numerics.steady_anderson_damping", DRUMCAL_MEMBER(numerics.steady_anderson_damping),
+                        "-", Range{0.0, true, 1.0, false}, "steady mode: Anderson damping beta"));
+  k.push_back(float_key("numerics.steady_pseudo_dt_s", DRUMCAL_MEMBER(numerics.steady_pseudo_dt_s), "s",
+                        Range{0.0, false, 1.0, false}, "steady mode: pseudo-time step of the map (0 = numerics.dt_s)"));
+  k.push_back(float_key("numerics.stress_stabilisation", DRUMCAL_MEMBER(numerics.stress_stabilisation), "-",
+                        Range{0.0, false, 100.0, false},
+                        "beta of the implicit stabilisation of the lagged solids stress parts (both-sides "
+                        "diffusion, cancels at a steady state; 0 = none)"));
+  k.push_back(float_key("numerics.steady_stress_stabilisation",
+                        DRUMCAL_MEMBER(numerics.steady_stress_stabilisation), "-", Range{0.0, false, 100.0, false},
+                        "steady mode: numerics.stress_stabilisation used in the pseudo-time map (the steady "
+                        "state does not depend on it)"));
+  k.push_back(float_key("numerics.steady_spinup_revolutions",
+                        DRUMCAL_MEMBER(numerics.steady_spinup_revolutions), "-", Range{0.0, false, 100.0, false},
+                        "steady mode, cold start: plain pseudo-time steps (revolutions) before the "
+                        "acceleration starts"));
   k.push_back(float_key("numerics.regularisation.g0_alpha_ratio",
                         DRUMCAL_MEMBER(numerics.regularisation.g0_alpha_ratio), "-", open01,
                         "g0 (Eq. 18) and the Eq. 23 denominator continued linearly above "
@@ -264,6 +288,11 @@ std::vector<KeyInfo> build_keys() {
                         DRUMCAL_MEMBER(numerics.regularisation.theta_dilute_alpha), "-", open01,
                         "algebraic Theta: below this alpha_s (the freeboard) Theta = Theta_min; "
                         "-> 0 computes the local balance everywhere"));
+  k.push_back(float_key("numerics.regularisation.theta_dilute_blend",
+                        DRUMCAL_MEMBER(numerics.regularisation.theta_dilute_blend), "-",
+                        Range{0.0, false, 100.0, false},
+                        "algebraic Theta: smooth (geometric, smoothstep) transition from Theta_min at "
+                        "theta_dilute_alpha to the local balance at theta_dilute_alpha (1 + blend); 0 = sharp cut"));
   k.push_back(float_key("numerics.regularisation.theta_max_m2s2",
                         DRUMCAL_MEMBER(numerics.regularisation.theta_max_m2s2), "m2 s-2", positive,
                         "cap on the algebraic Theta (0.1 = fluctuations of 0.3 m/s, the wall "

@@ -186,6 +186,28 @@ TEST(KtgfLimits, ThetaToZero) {
 
 // ---- drag -----------------------------------------------------------------------------------
 
+TEST(KtgfLimits, ThetaDiluteCutoffIsContinuousAndHasBothLimits) {
+  const double tmin = 1e-8, teq = 3e-3, ad = 0.01, b = 1.0;
+  EXPECT_EQ(ktgf::theta_dilute_cutoff(0.005, ad, b, teq, tmin), tmin);
+  EXPECT_EQ(ktgf::theta_dilute_cutoff(ad, ad, b, teq, tmin), tmin);
+  EXPECT_EQ(ktgf::theta_dilute_cutoff(2 * ad, ad, b, teq, tmin), teq);
+  EXPECT_EQ(ktgf::theta_dilute_cutoff(0.3, ad, b, teq, tmin), teq);
+  // midpoint: smoothstep 1/2, geometric mean
+  EXPECT_REL(ktgf::theta_dilute_cutoff(1.5 * ad, ad, b, teq, tmin), std::sqrt(tmin * teq), 1e-12);
+  // continuous at both ends, monotone in between
+  EXPECT_NEAR(ktgf::theta_dilute_cutoff(ad * (1 + 1e-9), ad, b, teq, tmin), tmin, 1e-12);
+  EXPECT_NEAR(ktgf::theta_dilute_cutoff(2 * ad * (1 - 1e-9), ad, b, teq, tmin), teq, 1e-9);
+  double prev = 0;
+  for (int i = 0; i <= 100; ++i) {
+    const double v = ktgf::theta_dilute_cutoff(ad * (1 + i / 100.0), ad, b, teq, tmin);
+    EXPECT_GE(v, prev);
+    prev = v;
+  }
+  // b = 0: the sharp cut; a_d -> 0: theta_eq for any alpha > 0
+  EXPECT_EQ(ktgf::theta_dilute_cutoff(ad * (1 + 1e-12), ad, 0.0, teq, tmin), teq);
+  EXPECT_EQ(ktgf::theta_dilute_cutoff(1e-6, 1e-12, b, teq, tmin), teq);
+}
+
 TEST(Drag, ErgunByHand) {
   // alpha_s 0.32, alpha_g 0.68, mu 1.8e-5, d 3e-3, rho_g 1.2, slip 0.1:
   // 150*0.1024*1.8e-5/(0.68*9e-6) + 1.75*1.2*0.32*0.1/0.003 = 2.7648e-4/6.12e-6 + 0.0672/0.003

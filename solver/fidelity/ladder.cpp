@@ -1,0 +1,571 @@
+#include "fidelity/ladder.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <thread>
+
+#include "core/run_output.hpp"
+#include "core/simulation.hpp"
+#include "output/atomic_file.hpp"
+#include "output/plots.hpp"
+#include "output/progress.hpp"
+#include "scene/input_error.hpp"
+#include "scene/scene_io.hpp"
+
+namespace drumcal {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string trim(const std::string& s) {
+  const auto b = s.find_first_not_of(" \t\r\n");
+  if (b == std::string::npos) return "";
+  const auto e = s.find_last_not_of(" \t\r\n");
+  return s.substr(b, e - b + 1);
+}
+
+std::string join(const std::vector<std::string>& v, const std::string& sep) {
+  std::string o;
+  for (size_t i = 0; i < v.size(); ++i) o += (i ? sep : "") + v[i];
+  return o;
+}
+
+/// "NAME: a=b, c=d" as the user would write it again (for messages).
+std::string rung_text(const RungSpec& r) { return r.name + ": " + join(r.overrides, ", "); }
+
+/// Folder name of a run: "NN-" and the name in lower-case letters, digits and '-'.
+std::string run_folder(size_t index, const std::string& name) {
+  char num[16];
+  std::snprintf(num, sizeof num, "%02zu-", index);
+  std::string slug;
+  for (char c : name) {
+    const unsigned char u = static_cast<unsigned char>(c);
+    if (std::isalnum(u)) slug += static_cast<char>(std::tolower(u));
+    else if (c == '.') slug += 'p';
+    else if (!slug.empty() && slug.back() != '-') slug += '-';
+  }
+  while (!slug.empty() && slug.back() == '-') slug.pop_back();
+  return num + (slug.empty() ? std::string("run") : slug);
+}
+
+std::string fmt(double v, int prec) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", prec, v);
+  return buf;
+}
+
+std::string fmt_g(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.10g", v);
+  return buf;
+}
+
+/// One CSV field (RFC 4180: quoted when it holds a comma, a quote or a line break).
+std::string csv_field(const std::string& s) {
+  if (s.find_first_of(",\"\n\r") == std::string::npos) return s;
+  std::string o = "\"";
+  for (char c : s) o += (c == '"') ? std::string("\"\"") : std::string(1, c);
+  return o + "\"";
+}
+
+std::string csv_opt(const std::optional<double>& v) { return v ? fmt_g(*v) : ""; }
+
+nlohmann::json json_opt(const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(); }
+
+/// A single-quoted gnuplot string.
+std::string gp_quote(const std::string& s) {
+  std::string o = "'";
+  for (char c : s) o += (c == '\'') ? std::string("''") : std::string(1, c);
+  return o + "'";
+}
+
+/// The row of a finished run, with the same meaning of each value as result.json.
+LadderRow row_from_run(const RunResult& r) {
+  LadderRow row;
+  row.status = r.ok ? "ok" : "failed";
+  row.reason = r.ok ? (r.diagnostics.ok ? "" : r.diagnostics.reason) : r.reason;
+  row.mode = r.mode;
+  row.mode_reason = r.mode_reason;
+  row.steadiness = r.steady_note;
+  row.wall_time_s = r.wall_time_s;
+  row.cells = r.cells;
+  row.steps = r.steps;
+  if (r.ok && r.diagnostics.surface.ok) row.angle_deg = r.diagnostics.surface.angle_deg;
+  if (r.ok && r.diagnostics.active_layer.ok) row.active_layer_m = r.diagnostics.active_layer.thickness_m;
+  if (r.ok)
+    for (const auto& p : r.diagnostics.profile)
+      row.profile.push_back({p.r_over_R, std::isfinite(p.u_t) ? p.u_t : 0.0, p.valid});
+  return row;
+}
+
+struct Task {
+  Scene scene;
+  LadderRow row;  ///< name, overrides, output_dir, is_reference filled in
+};
+
+}  // namespace
+
+// --- rung text and the default ladder ----------------------------------------------------------
+
+RungSpec parse_rung(const std::string& text) {
+  const std::string where = "--rung '" + text + "'";
+  const auto colon = text.find(':');
+  if (colon == std::string::npos)
+    throw InputError(where + ": expected \"NAME: key=value, key=value\" (no ':' after the name)");
+  RungSpec r;
+  r.name = trim(text.substr(0, colon));
+  if (r.name.empty()) throw InputError(where + ": the rung name before ':' is empty");
+  const std::string rest = text.substr(colon + 1);
+  if (trim(rest).empty()) return r;  // the scene as it is
+  std::vector<std::string> items;
+  std::string cur;
+  int depth = 0;
+  char quote = 0;
+  for (char c : rest) {
+    if (quote) {
+      if (c == quote) quote = 0;
+    } else if (c == '"' || c == '\'') {
+      quote = c;
+    } else if (c == '[') {
+      ++depth;
+    } else if (c == ']') {
+      --depth;
+    } else if (c == ',' && depth == 0) {
+      items.push_back(cur);
+      cur.clear();
+      continue;
+    }
+    cur += c;
+  }
+  items.push_back(cur);
+  for (size_t i = 0; i < items.size(); ++i) {
+    const std::string item = trim(items[i]);
+    const std::string which = where + ": override " + std::to_string(i + 1);
+    if (item.empty()) throw InputError(which + " is empty (a stray ',')");
+    const auto eq = item.find('=');
+    if (eq == std::string::npos) throw InputError(which + " '" + item + "': expected key=value (no '=')");
+    const std::string key = trim(item.substr(0, eq)), value = trim(item.substr(eq + 1));
+    if (key.empty()) throw InputError(which + " '" + item + "': the key before '=' is empty");
+    if (value.empty()) throw InputError(which + " '" + item + "': no value after '='");
+    r.overrides.push_back(key + "=" + value);
+  }
+  return r;
+}
+
+std::vector<RungSpec> default_ladder() {
+  const std::string g10 = "numerics.cell_size_m=0.01", g75 = "numerics.cell_size_m=0.0075",
+                    g5 = "numerics.cell_size_m=0.005", g25 = "numerics.cell_size_m=0.0025";
+  const std::string auto_on = "numerics.auto_steady=true", quarter = "numerics.steady_window_revolutions=0.25";
+  const std::string two_rev = "numerics.revolutions=2", last_one = "numerics.average_revolutions=1";
+  return {
+      {"10mm auto-steady 1/4 rev", {g10, auto_on, quarter}},
+      {"10mm auto-steady 1/2 rev", {g10, auto_on}},
+      {"10mm 6 rev", {g10}},
+      {"10mm 6 rev Theta transport", {g10, "models.granular_temperature.model=transport"}},
+      {"10mm steady", {g10, "numerics.mode=steady"}},
+      {"7.5mm auto-steady 1/4 rev", {g75, auto_on, quarter}},
+      {"7.5mm 6 rev", {g75}},
+      {"5mm auto-steady 1/4 rev", {g5, auto_on, quarter}},
+      {"5mm 2 rev, last 1 averaged", {g5, two_rev, last_one}},
+      {"5mm steady", {g5, "numerics.mode=steady"}},
+      // a finer grid than the reference's: the reference's own grid error (a candidate reference)
+      {"2.5mm auto-steady 1/4 rev", {g25, auto_on, quarter}},
+      {"2.5mm 2 rev, last 1 averaged", {g25, two_rev, last_one}},
+  };
+}
+
+// --- errors and the Pareto front ----------------------------------------------------------------
+
+std::optional<double> profile_rms_difference(const std::vector<LadderProfilePoint>& rung,
+                                             const std::vector<LadderProfilePoint>& reference) {
+  std::vector<LadderProfilePoint> a;
+  for (const auto& p : rung)
+    if (p.valid) a.push_back(p);
+  std::sort(a.begin(), a.end(), [](const auto& x, const auto& y) { return x.r_over_R < y.r_over_R; });
+  if (a.size() < 2) return std::nullopt;
+  double sum = 0.0;
+  int n = 0;
+  for (const auto& q : reference) {
+    if (!q.valid) continue;
+    const double x = q.r_over_R;
+    if (x < a.front().r_over_R || x > a.back().r_over_R) continue;  // no extrapolation
+    // the segment [x0, x1] that holds x
+    size_t k = 0;
+    while (k + 2 < a.size() && x >= a[k + 1].r_over_R) ++k;
+    const double x0 = a[k].r_over_R, x1 = a[k + 1].r_over_R;
+    const double u = x == x1   ? a[k + 1].u_t  // exact at the nodes (a run against itself gives 0)
+                     : x1 > x0 ? a[k].u_t + (a[k + 1].u_t - a[k].u_t) * (x - x0) / (x1 - x0)
+                               : a[k].u_t;
+    sum += (u - q.u_t) * (u - q.u_t);
+    ++n;
+  }
+  if (n == 0) return std::nullopt;
+  return std::sqrt(sum / n);
+}
+
+std::vector<bool> pareto_front(const std::vector<ParetoPoint>& points) {
+  std::vector<bool> front(points.size(), false);
+  for (size_t i = 0; i < points.size(); ++i) {
+    const ParetoPoint& p = points[i];
+    if (!p.eligible) continue;
+    bool dominated = false;
+    for (size_t j = 0; j < points.size() && !dominated; ++j) {
+      const ParetoPoint& o = points[j];
+      if (j == i || !o.eligible) continue;
+      const bool no_worse = o.wall_time_s <= p.wall_time_s && o.angle_error_deg <= p.angle_error_deg &&
+                            o.profile_rms_m_s <= p.profile_rms_m_s;
+      const bool better = o.wall_time_s < p.wall_time_s || o.angle_error_deg < p.angle_error_deg ||
+                          o.profile_rms_m_s < p.profile_rms_m_s;
+      dominated = no_worse && better;
+    }
+    front[i] = !dominated;
+  }
+  return front;
+}
+
+void evaluate_ladder(std::vector<LadderRow>& rows, const LadderRow& reference) {
+  std::vector<ParetoPoint> pts;
+  for (auto& r : rows) {
+    r.angle_error_deg.reset();
+    r.profile_rms_m_s.reset();
+    r.active_layer_error_m.reset();
+    if (r.status == "ok" && reference.status == "ok") {
+      if (r.angle_deg && reference.angle_deg) r.angle_error_deg = std::abs(*r.angle_deg - *reference.angle_deg);
+      r.profile_rms_m_s = profile_rms_difference(r.profile, reference.profile);
+      if (r.active_layer_m && reference.active_layer_m)
+        r.active_layer_error_m = std::abs(*r.active_layer_m - *reference.active_layer_m);
+    }
+    ParetoPoint p;
+    p.eligible = r.angle_error_deg && r.profile_rms_m_s && std::isfinite(r.wall_time_s) && r.wall_time_s > 0;
+    if (p.eligible) {
+      p.wall_time_s = r.wall_time_s;
+      p.angle_error_deg = *r.angle_error_deg;
+      p.profile_rms_m_s = *r.profile_rms_m_s;
+    }
+    pts.push_back(p);
+  }
+  const auto front = pareto_front(pts);
+  for (size_t i = 0; i < rows.size(); ++i) rows[i].pareto = front[i];
+}
+
+// --- the reference from a run folder ------------------------------------------------------------
+
+LadderRow read_reference_run(const std::string& dir) {
+  const std::string where = "--reference " + dir;
+  if (!fs::is_directory(dir)) throw InputError(where + ": no such folder (a `drumcal run` --out folder)");
+  const std::string path = (fs::path(dir) / "result.json").string();
+  std::ifstream in(path);
+  if (!in) throw InputError(where + ": cannot read " + path + " (written by `drumcal run`)");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(in);
+  } catch (const std::exception& e) {
+    throw InputError(where + ": " + path + " is not JSON (" + e.what() + ")");
+  }
+  LadderRow row;
+  row.name = "reference";
+  row.is_reference = true;
+  row.output_dir = dir;
+  try {
+    row.status = j.at("status").get<std::string>();
+    row.reason = j.value("reason", j.value("diagnostics_reason", ""));
+    row.mode = j.value("mode", "transient");
+    row.mode_reason = j.value("mode_reason", "");
+    row.steadiness = j.value("steadiness", "");
+    row.wall_time_s = j.at("wall_time_s").get<double>();
+    row.cells = j.at("cells").get<int>();
+    row.steps = j.value("steps", 0L);
+    if (j.contains("angle_of_repose_deg") && j["angle_of_repose_deg"].is_number())
+      row.angle_deg = j["angle_of_repose_deg"].get<double>();
+    if (j.contains("active_layer_thickness_m") && j["active_layer_thickness_m"].is_number())
+      row.active_layer_m = j["active_layer_thickness_m"].get<double>();
+    for (const auto& p : j.at("profile"))
+      row.profile.push_back({p.at("r_over_R").get<double>(), p.at("u_t").get<double>(), p.value("valid", true)});
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(where + ": " + path + ": missing or malformed key (" + e.what() + ")");
+  }
+  if (row.status != "ok") throw InputError(where + ": the reference run failed: " + row.reason);
+  if (!row.angle_deg) throw InputError(where + ": the reference run has no angle of repose: " + row.reason);
+  return row;
+}
+
+// --- running the ladder ---------------------------------------------------------------------------
+
+Ladder run_fidelity_ladder(const LadderSpec& spec) {
+  // Every run's overrides: no pictures or VTK by default (the table is the product), then the
+  // common --set ones, then the rung's own.
+  std::vector<std::string> common{"outputs.png=false", "outputs.vtk=false"};
+  common.insert(common.end(), spec.sets.begin(), spec.sets.end());
+  const Scene base = load_scene(spec.scene_file, common);  // InputError naming --set KEY=VALUE
+
+  Ladder lad;
+  lad.scene_file = spec.scene_file;
+  lad.rpm = base.operation.rpm;
+  lad.sets = spec.sets;
+
+  // 1. Check everything before running anything: the reference folder, the rungs' scenes.
+  if (!spec.reference_dir.empty()) {
+    lad.reference = read_reference_run(spec.reference_dir);
+    const double ref_rpm = [&] {
+      std::ifstream in(fs::path(spec.reference_dir) / "result.json");
+      return nlohmann::json::parse(in).value("rpm", lad.rpm);
+    }();
+    if (std::abs(ref_rpm - lad.rpm) > 1e-9)
+      throw InputError("--reference " + spec.reference_dir + ": the reference ran at " + fmt_g(ref_rpm) +
+                       " rpm, the ladder runs at " + fmt_g(lad.rpm) + " rpm (--rpm or --set operation.rpm)");
+    lad.reference_source = spec.reference_dir;
+  }
+  std::vector<std::string> names{"reference"};
+  std::vector<Task> tasks;
+  for (const auto& rung : spec.rungs) {
+    if (std::find(names.begin(), names.end(), rung.name) != names.end())
+      throw InputError("--rung '" + rung_text(rung) + "': the name '" + rung.name +
+                       "' is already used" + (rung.name == "reference" ? " (by the reference row)" : ""));
+    names.push_back(rung.name);
+    std::vector<std::string> sets = common;
+    sets.insert(sets.end(), rung.overrides.begin(), rung.overrides.end());
+    Task t;
+    try {
+      t.scene = load_scene(spec.scene_file, sets);
+    } catch (const InputError& e) {
+      throw InputError("--rung '" + rung_text(rung) + "': " + e.what());
+    }
+    t.row.name = rung.name;
+    t.row.overrides = rung.overrides;
+    tasks.push_back(std::move(t));
+  }
+  if (spec.jobs < 1) throw InputError("--jobs " + std::to_string(spec.jobs) + ": must be >= 1");
+  if (spec.reference_dir.empty()) {
+    Task t;
+    t.scene = base;
+    t.row.name = "reference";
+    t.row.is_reference = true;
+    tasks.insert(tasks.begin(), std::move(t));
+    char src[200];
+    std::snprintf(src, sizeof src, "the scene itself: %g mm grid, %s", base.numerics.cell_size_m * 1e3,
+                  base.numerics.end_time_s > 0
+                      ? (fmt_g(base.numerics.end_time_s) + " s").c_str()
+                      : (fmt_g(base.numerics.revolutions) + " rev, last " +
+                         fmt_g(base.numerics.average_revolutions) + " averaged").c_str());
+    lad.reference_source = src;
+  }
+  ensure_writable_directory(spec.out_dir);
+  const size_t first = spec.reference_dir.empty() ? 0 : 1;  // folder index of tasks[0]
+  for (size_t k = 0; k < tasks.size(); ++k)
+    tasks[k].row.output_dir = (fs::path(spec.out_dir) / "runs" / run_folder(k + first, tasks[k].row.name)).string();
+
+  // 2. Run, up to spec.jobs at a time; each run is independent (its own Scene and solver).
+  ProgressLine progress("fidelity", static_cast<double>(tasks.size()), "runs", 0.0);
+  progress.set_enabled(spec.progress);
+  std::vector<LadderRow> done_rows(tasks.size());
+  std::atomic<size_t> next{0}, done{0};
+  std::mutex last_mutex;
+  std::string last_extra;
+  const auto t0 = std::chrono::steady_clock::now();
+  auto worker = [&] {
+    for (size_t k = next++; k < tasks.size(); k = next++) {
+      const Task& t = tasks[k];
+      LadderRow row;
+      try {
+        std::error_code ec;
+        fs::remove_all(t.row.output_dir, ec);  // no stale files of an earlier ladder
+        const RunResult r = run_transient(t.scene);
+        write_run_outputs(t.row.output_dir, t.scene, r);
+        row = row_from_run(r);
+      } catch (const std::exception& e) {  // a failed rung stays in the table
+        row.status = "failed";
+        row.reason = e.what();
+      }
+      row.name = t.row.name;
+      row.is_reference = t.row.is_reference;
+      row.overrides = t.row.overrides;
+      row.output_dir = t.row.output_dir;
+      std::string extra = row.name + ": " + row.status + ", " + fmt(row.wall_time_s, 1) + " s";
+      if (row.angle_deg) extra += ", " + fmt(*row.angle_deg, 2) + " deg";
+      if (row.status != "ok") extra += " (" + row.reason + ")";
+      done_rows[k] = std::move(row);
+      const size_t n_done = ++done;
+      if (n_done < tasks.size()) {
+        progress.update(static_cast<double>(n_done), extra);
+      } else {
+        std::lock_guard<std::mutex> lock(last_mutex);
+        last_extra = extra;  // the final line, below
+      }
+    }
+  };
+  const int n_threads = std::min<int>(spec.jobs, static_cast<int>(tasks.size()));
+  if (n_threads <= 1) {
+    worker();
+  } else {
+    std::vector<std::thread> pool;
+    for (int i = 0; i < n_threads; ++i) pool.emplace_back(worker);
+    for (auto& th : pool) th.join();
+  }
+  progress.finish(last_extra);
+  lad.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  // 3. The table: reference first, then the rungs in ladder order.
+  if (spec.reference_dir.empty()) {
+    lad.reference = done_rows.front();
+  } else {
+    done_rows.insert(done_rows.begin(), lad.reference);
+  }
+  lad.rows = std::move(done_rows);
+  evaluate_ladder(lad.rows, lad.reference);
+  return lad;
+}
+
+// --- outputs --------------------------------------------------------------------------------------
+
+bool write_ladder_outputs(const std::string& out_dir, const Ladder& lad) {
+  ensure_writable_directory(out_dir);
+  const fs::path dir(out_dir);
+
+  write_file_atomically((dir / "ladder.csv").string(), [&](std::ostream& o) {
+    o << "rung,role,overrides,status,reason,mode,mode_reason,wall_time_s,cells,steps,"
+         "angle_of_repose_deg,angle_error_deg,profile_rms_m_s,active_layer_m,active_layer_error_m,pareto,"
+         "steadiness,output_dir\n";
+    for (const auto& r : lad.rows)
+      o << csv_field(r.name) << ',' << (r.is_reference ? "reference" : "rung") << ','
+        << csv_field(join(r.overrides, " ")) << ',' << r.status << ',' << csv_field(r.reason) << ','
+        << csv_field(r.mode) << ',' << csv_field(r.mode_reason) << ',' << fmt_g(r.wall_time_s) << ','
+        << r.cells << ',' << r.steps << ',' << csv_opt(r.angle_deg) << ',' << csv_opt(r.angle_error_deg) << ','
+        << csv_opt(r.profile_rms_m_s) << ',' << csv_opt(r.active_layer_m) << ','
+        << csv_opt(r.active_layer_error_m) << ',' << (r.pareto ? "true" : "false") << ','
+        << csv_field(r.steadiness) << ',' << csv_field(r.output_dir) << '\n';
+  });
+
+  nlohmann::json j;
+  j["command"] = "drumcal fidelity";
+  j["scene"] = lad.scene_file;
+  j["rpm"] = lad.rpm;
+  j["sets"] = lad.sets;
+  j["wall_time_s"] = lad.wall_time_s;
+  j["reference"] = {{"source", lad.reference_source},
+                    {"status", lad.reference.status},
+                    {"reason", lad.reference.reason},
+                    {"angle_of_repose_deg", json_opt(lad.reference.angle_deg)},
+                    {"active_layer_m", json_opt(lad.reference.active_layer_m)},
+                    {"wall_time_s", lad.reference.wall_time_s},
+                    {"cells", lad.reference.cells},
+                    {"mode", lad.reference.mode}};
+  j["definitions"] = {
+      {"angle_error_deg", "|angle of repose of the rung - of the reference| [deg]"},
+      {"profile_rms_m_s", "RMS of u_t(rung) - u_t(reference) on the reference's valid r/R points, the rung's "
+                          "valid profile linearly interpolated (no extrapolation) [m/s]"},
+      {"active_layer_error_m", "|active layer thickness of the rung - of the reference| [m]"},
+      {"pareto", "not dominated in (wall_time_s, angle_error_deg, profile_rms_m_s) by another row with all three"}};
+  nlohmann::json rows = nlohmann::json::array(), front = nlohmann::json::array();
+  for (const auto& r : lad.rows) {
+    rows.push_back({{"rung", r.name},
+                    {"role", r.is_reference ? "reference" : "rung"},
+                    {"overrides", r.overrides},
+                    {"status", r.status},
+                    {"reason", r.reason},
+                    {"mode", r.mode},
+                    {"mode_reason", r.mode_reason},
+                    {"steadiness", r.steadiness},
+                    {"wall_time_s", r.wall_time_s},
+                    {"cells", r.cells},
+                    {"steps", r.steps},
+                    {"angle_of_repose_deg", json_opt(r.angle_deg)},
+                    {"angle_error_deg", json_opt(r.angle_error_deg)},
+                    {"profile_rms_m_s", json_opt(r.profile_rms_m_s)},
+                    {"active_layer_m", json_opt(r.active_layer_m)},
+                    {"active_layer_error_m", json_opt(r.active_layer_error_m)},
+                    {"pareto", r.pareto},
+                    {"output_dir", r.output_dir}});
+    if (r.pareto) front.push_back(r.name);
+  }
+  j["rungs"] = rows;
+  j["pareto_front"] = front;
+  write_text_atomically((dir / "ladder.json").string(), j.dump(1) + "\n");
+
+  // The picture: the rows with both errors, against wall time.
+  std::ostringstream dat;
+  int n = 0;
+  for (const auto& r : lad.rows) {
+    if (!r.angle_error_deg || !r.profile_rms_m_s || !(r.wall_time_s > 0)) continue;
+    std::string label = r.name;
+    std::replace(label.begin(), label.end(), '"', '\'');
+    dat << fmt_g(r.wall_time_s) << ' ' << fmt_g(*r.angle_error_deg) << ' ' << fmt_g(*r.profile_rms_m_s) << ' '
+        << (r.pareto ? 1 : 0) << " \"" << label << "\"\n";
+    ++n;
+  }
+  const std::string dat_path = (dir / "ladder.dat").string(), gp_path = (dir / "ladder.gp").string();
+  const std::string png = (dir / "ladder.png").string(), png_tmp = png + ".tmp";
+  if (n == 0) {
+    std::cerr << "drumcal fidelity: warning: no row has both errors; no " << png << "\n";
+    return false;
+  }
+  write_text_atomically(dat_path, dat.str());
+  const std::string term = gnuplot_png_terminal().empty() ? "pngcairo" : gnuplot_png_terminal();
+  std::ostringstream g;
+  g << "# drumcal fidelity: angle error and profile RMS against wall time (columns of ladder.dat:\n"
+    << "# wall_time_s angle_error_deg profile_rms_m_s pareto name)\n"
+    << "set terminal " << term << " size 1300,560 noenhanced" << (term == "pngcairo" ? " font 'Sans,10'" : "")
+    << "\nset output " << gp_quote(png_tmp) << "\n";
+  std::string title = fs::path(lad.scene_file).stem().string() + ", " + fmt_g(lad.rpm) +
+                      " rpm: fidelity ladder against the reference (" + lad.reference_source;
+  if (lad.reference.angle_deg) title += ", " + fmt(*lad.reference.angle_deg, 2) + " deg";
+  title += "); filled = Pareto front (wall time, angle error, profile RMS)";
+  g << "set multiplot layout 1,2 title " << gp_quote(title) << "\n"
+    << "set logscale x\nset xlabel 'wall time [s]'\nset grid\nset key top right\n"
+    << "set offsets graph 0.08, graph 0.12, graph 0.1, graph 0.04\n";
+  const std::string d = gp_quote(dat_path);
+  for (int col : {2, 3}) {
+    const std::string c = "$" + std::to_string(col);
+    g << "set ylabel '" << (col == 2 ? "angle of repose error [deg]" : "profile RMS difference [m/s]") << "'\n"
+      << "plot " << d << " u 1:" << col << " w p pt 6 ps 1.4 lc rgb '#666666' t 'rung', \\\n"
+      << "     " << d << " u 1:($4>0?" << c << ":1/0) w p pt 7 ps 1.5 lc rgb '#c0392b' t 'Pareto front', \\\n"
+      << "     " << d << " u 1:($4>0?" << c << ":1/0):5 w labels offset char 0,1 tc rgb '#c0392b' notitle, \\\n"
+      << "     " << d << " u 1:($4>0?1/0:" << c << "):5 w labels offset char 0,-1 font ',8' tc rgb '#888888' notitle\n";
+  }
+  g << "unset multiplot\n";
+  write_text_atomically(gp_path, g.str());
+  if (!run_gnuplot(gp_path)) {
+    std::error_code ec;
+    fs::remove(png_tmp, ec);
+    return false;
+  }
+  std::error_code ec;
+  fs::rename(png_tmp, png, ec);
+  if (ec) {
+    std::cerr << "drumcal fidelity: warning: cannot move " << png_tmp << " to " << png << ": " << ec.message() << "\n";
+    return false;
+  }
+  return true;
+}
+
+std::string ladder_markdown(const Ladder& lad) {
+  std::vector<const LadderRow*> rows;
+  for (const auto& r : lad.rows) rows.push_back(&r);
+  std::stable_sort(rows.begin(), rows.end(),
+                   [](const LadderRow* a, const LadderRow* b) { return a->wall_time_s < b->wall_time_s; });
+  auto opt = [](const std::optional<double>& v, int prec, double scale = 1.0) {
+    return v ? fmt(*v * scale, prec) : std::string("-");
+  };
+  std::ostringstream o;
+  o << "| rung | status | mode | wall [s] | cells | angle [deg] | angle error [deg] | profile RMS [m/s] "
+       "| active layer error [mm] | Pareto |\n"
+    << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+  for (const LadderRow* r : rows)
+    o << "| " << r->name << " | " << r->status << " | " << (r->mode.empty() ? "-" : r->mode) << " | "
+      << fmt(r->wall_time_s, 1) << " | " << r->cells << " | " << opt(r->angle_deg, 2) << " | "
+      << opt(r->angle_error_deg, 2) << " | " << opt(r->profile_rms_m_s, 4) << " | "
+      << opt(r->active_layer_error_m, 2, 1e3) << " | " << (r->pareto ? "yes" : "") << " |\n";
+  return o.str();
+}
+
+}  // namespace drumcal

@@ -1,0 +1,127 @@
+#pragma once
+/// \file ladder.hpp
+/// The fidelity ladder (issue 4, point 5; `drumcal fidelity`): the error of cheaper and dearer
+/// configurations ("rungs") of one scene and speed against a reference run, the finest transient
+/// time average, set against their wall time, with the Pareto front marked.
+///
+///  - Reference: the scene as it is (its own grid, its revolutions and averaging window) or an
+///    existing `drumcal run` folder (its result.json).
+///  - Rung: the scene plus overrides ("key=value", as `--set` takes them), run by run_transient
+///    exactly as `drumcal run` runs it (a steady-mode rung reports the mode the run actually used
+///    and why, RunResult::mode and mode_reason).
+///  - Errors of a rung against the reference:
+///      angle error       |theta_rung - theta_ref| [deg] (dynamic angle of repose);
+///      profile RMS       sqrt(mean_i (u_rung(x_i) - u_ref,i)^2) [m/s] over the reference's valid
+///                        profile points x_i = r/R, u_rung linearly interpolated between the rung's
+///                        valid points; reference points outside the rung's valid range are skipped;
+///      active layer      |delta_rung - delta_ref| [m].
+///  - Pareto front: the rungs (reference included) with all three of wall time, angle error and
+///    profile RMS defined that no other such rung dominates (at most as large in all three and
+///    smaller in one).
+/// A failed rung stays in the table with its reason; it never stops the ladder.
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace drumcal {
+
+/// One rung: a name and its scene overrides ("key=value").
+struct RungSpec {
+  std::string name;
+  std::vector<std::string> overrides;
+};
+
+/// Parses "NAME: key=value, key=value" (the text of `--rung`). Whitespace around the name and the
+/// items is dropped; commas inside [...] or quotes do not split. "NAME:" alone is the scene as it
+/// is. Throws InputError naming the text for a missing ':', an empty name, an empty item, an item
+/// without '=' or an empty key. Keys are not checked here (load_scene does that).
+RungSpec parse_rung(const std::string& text);
+
+/// The default ladder: the grids 10, 7.5, 5 and 2.5 mm with automatic steadiness or fixed
+/// revolutions, Theta transport at 10 mm, and numerics.mode = steady at 10 and 5 mm.
+std::vector<RungSpec> default_ladder();
+
+/// A profile point as result.json stores it.
+struct LadderProfilePoint {
+  double r_over_R = 0.0;
+  double u_t = 0.0;  ///< [m/s]
+  bool valid = false;
+};
+
+/// RMS difference of a rung's profile from the reference's (definition above); nullopt when the
+/// rung has fewer than two valid points or no reference point falls in the rung's valid range.
+std::optional<double> profile_rms_difference(const std::vector<LadderProfilePoint>& rung,
+                                             const std::vector<LadderProfilePoint>& reference);
+
+/// Objectives of one row for the Pareto front (all minimised).
+struct ParetoPoint {
+  bool eligible = false;  ///< false: not a candidate (failed, or an error undefined)
+  double wall_time_s = 0.0, angle_error_deg = 0.0, profile_rms_m_s = 0.0;
+};
+
+/// True for each eligible point that no other eligible point dominates.
+std::vector<bool> pareto_front(const std::vector<ParetoPoint>& points);
+
+/// One row of the ladder table.
+struct LadderRow {
+  std::string name;
+  bool is_reference = false;
+  std::vector<std::string> overrides;   ///< the rung's own overrides (not the common --set ones)
+  std::string status = "failed";        ///< "ok" or "failed"
+  std::string reason;                   ///< why it failed, or why an output is missing
+  std::string mode, mode_reason;        ///< as the run reports them (RunResult::mode, mode_reason)
+  std::string steadiness;               ///< numerics.auto_steady note
+  std::string output_dir;               ///< the rung's `drumcal run` folder
+  double wall_time_s = 0.0;             ///< the run's own wall time [s]
+  int cells = 0;
+  long steps = 0;
+  std::optional<double> angle_deg, active_layer_m;
+  std::vector<LadderProfilePoint> profile;
+  std::optional<double> angle_error_deg, profile_rms_m_s, active_layer_error_m;
+  bool pareto = false;
+};
+
+/// The reference row read from an existing `drumcal run` folder (DIR/result.json). Throws
+/// InputError naming `--reference DIR` if the folder or the file is missing or malformed, or the
+/// run failed or found no angle of repose.
+LadderRow read_reference_run(const std::string& dir);
+
+/// Fills each row's errors against `reference` (profile, angle and active layer) and the Pareto
+/// flags of all rows.
+void evaluate_ladder(std::vector<LadderRow>& rows, const LadderRow& reference);
+
+struct LadderSpec {
+  std::string scene_file;
+  std::vector<std::string> sets;        ///< common overrides of every run (incl. operation.rpm)
+  std::vector<RungSpec> rungs;
+  std::string reference_dir;            ///< empty: run the scene itself as the reference
+  std::string out_dir;
+  int jobs = 1;                         ///< runs at a time (std::thread)
+  bool progress = true;                 ///< a progress line on stderr per finished run
+};
+
+struct Ladder {
+  std::string scene_file;
+  double rpm = 0.0;
+  std::vector<std::string> sets;
+  std::string reference_source;         ///< "scene itself: ..." or the folder
+  LadderRow reference;
+  std::vector<LadderRow> rows;          ///< reference first, then the rungs in ladder order
+  double wall_time_s = 0.0;             ///< of the whole ladder
+};
+
+/// Checks every rung's scene (InputError naming the `--rung` text and the key, before anything
+/// runs), then runs the reference (unless spec.reference_dir) and the rungs, up to spec.jobs at a
+/// time, each into out_dir/runs/<NN>-<name>/ with `drumcal run`'s outputs, and evaluates the table.
+/// If the reference run fails, its row says why and no errors are filled.
+Ladder run_fidelity_ladder(const LadderSpec& spec);
+
+/// Writes out_dir/ladder.csv, ladder.json (atomically) and ladder.png (gnuplot: angle error and
+/// profile RMS against wall time, log x, the Pareto front filled and labelled; data and script
+/// kept as ladder.dat and ladder.gp). Returns false if the PNG could not be made (warning printed).
+bool write_ladder_outputs(const std::string& out_dir, const Ladder& ladder);
+
+/// The table as markdown (rows sorted by wall time), for the terminal and the README.
+std::string ladder_markdown(const Ladder& ladder);
+
+}  // namespace drumcal
