@@ -62,7 +62,7 @@ Engine::Engine(const ForwardModel& model, Fidelity fidelity, const Targets& targ
                const FitSpec& spec, const ParameterSpace& space, int threads)
     : model_(model), fidelity_(std::move(fidelity)), space_(space),
       w_angle_(spec.weight_angle), w_profile_(spec.weight_profile),
-      w_al_(spec.weight_active_layer), threads_(std::max(1, threads)),
+      w_al_(spec.weight_active_layer), threads_(std::max(1, threads)), warm_starts_(spec.warm_starts),
       start_(std::chrono::steady_clock::now()) {
   const std::string where = input_location(spec.file, 0, "targets.speeds");
   for (double rpm : space_.speeds()) speed_targets_.push_back(&targets.at(rpm, where));
@@ -232,7 +232,8 @@ std::vector<Engine::EvalPtr> Engine::evaluate(const std::vector<std::vector<doub
         Case c;
         c.rpm = rpm;
         c.parameters = key.second;
-        if (auto ws = find_warm_start_locked(s, e->sub)) c.warm_start = ws->state;
+        if (warm_starts_)
+          if (auto ws = find_warm_start_locked(s, e->sub)) c.warm_start = ws->state;
         p.warm.push_back(c.warm_start != nullptr);
         promises.emplace_back();
         e->result = promises.back().get_future().share();

@@ -17,7 +17,8 @@
 ///    speed. Points are also cached by their exact scaled vector. Concurrent requests for a case
 ///    already in flight wait for it instead of solving it again.
 ///  - Warm start: a new case gets the CaseResult::state of the nearest (Euclidean distance in
-///    the scaled parameters it depends on) earlier finished case of the same speed.
+///    the scaled parameters it depends on) earlier finished case of the same speed; none when the
+///    spec's [fidelity].warm_starts is false (every case cold, outputs independent of history).
 ///  - Failure: a case with ok = false (or an exception) makes the point failed, with its reason
 ///    ("20 rpm: <reason>"); the point's misfit is +inf. Never thrown.
 ///  - History: every distinct point, in order of completion, with time, outputs and status.
@@ -131,6 +132,7 @@ class Engine {
   std::vector<ResidualInfo> info_;
   double w_angle_, w_profile_, w_al_;
   int threads_;
+  bool warm_starts_;
 
   mutable std::mutex mutex_;
   std::map<std::pair<double, ParameterPoint>, std::shared_ptr<CaseEntry>> case_cache_;

@@ -31,6 +31,8 @@
 ///     [fidelity]
 ///     name = "default"
 ///     overrides = ["numerics.cell_size_m=0.01", "numerics.mode=steady"]
+///     warm_starts = true                     # false: every case starts cold (reproducible
+///                                            # outputs independent of the evaluation order)
 ///
 /// Errors are drumcal::InputError naming file, line, key and the allowed range.
 #include <string>
@@ -90,6 +92,10 @@ struct FitSpec {
   double weight_active_layer = 0.0;
   OptimizerOptions optimizer;
   Fidelity fidelity;
+  /// [fidelity].warm_starts: start each new case from the nearest earlier solution (cheaper; its
+  /// outputs then depend on the order of evaluation, a noise the finite differences see). false:
+  /// every case starts cold, so one parameter point always gives the same outputs.
+  bool warm_starts = true;
   int threads = 2;
 };
 
