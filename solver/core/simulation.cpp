@@ -34,6 +34,17 @@ void scale(FlowField& f, double s) {
   for (Eigen::VectorXd* v : {&f.alpha_s, &f.us_x, &f.us_y, &f.ug_x, &f.ug_y, &f.p, &f.p_s, &f.theta, &f.mu_s})
     *v *= s;
 }
+/// The end-of-run figures of the solver's final state: last field, mass error, bounds, speed.
+void record_final_state(RunResult& res, const TwoFluidSolver& solver, double v0) {
+  res.simulated_time_s = solver.time();
+  res.last = solver.field();
+  res.mass_error_rel = (solver.solids_volume() - v0) / v0;
+  res.alpha_min = res.last.alpha_s.minCoeff();
+  res.alpha_max = res.last.alpha_s.maxCoeff();
+  for (int c = 0; c < solver.mesh().num_cells(); ++c)
+    res.speed_max = std::max(res.speed_max, std::hypot(res.last.us_x[c], res.last.us_y[c]));
+  res.phase_times = solver.phase_times();
+}
 }  // namespace
 
 bool initialise_run(TwoFluidSolver& solver, const Scene& scene, const RunOptions& options) {
@@ -67,17 +78,10 @@ RunResult run_steady(const Scene& scene, const RunOptions& options) {
     res.ok = true;
     res.mode = "steady";
     res.mode_reason = std::string("steady state found: ") + buf;
-    res.last = solver.field();
+    record_final_state(res, solver, v0);
     res.average = res.last;
     res.cells = mesh.num_cells();
     res.steps = sr.map_evaluations;
-    res.simulated_time_s = solver.time();
-    res.mass_error_rel = (solver.solids_volume() - v0) / v0;
-    res.alpha_min = res.last.alpha_s.minCoeff();
-    res.alpha_max = res.last.alpha_s.maxCoeff();
-    for (int c = 0; c < mesh.num_cells(); ++c)
-      res.speed_max = std::max(res.speed_max, std::hypot(res.last.us_x[c], res.last.us_y[c]));
-    res.phase_times = solver.phase_times();
     res.diagnostics = compute_bed_diagnostics(mesh, res.average.alpha_s, res.average.us_x, res.average.us_y,
                                               scene.operation.omega(), scene.diagnostics);
   } else {
@@ -227,14 +231,7 @@ RunResult run_transient(const Scene& scene, const RunOptions& options) {
     progress.update(solver.time(), "dt " + std::to_string(h) + " s, Picard " + std::to_string(rep.iterations));
   }
   progress.finish(res.reason.empty() ? "" : "failed");
-  res.simulated_time_s = solver.time();
-  res.last = solver.field();
-  res.mass_error_rel = (solver.solids_volume() - v0) / v0;
-  res.alpha_min = res.last.alpha_s.minCoeff();
-  res.alpha_max = res.last.alpha_s.maxCoeff();
-  for (int c = 0; c < mesh.num_cells(); ++c)
-    res.speed_max = std::max(res.speed_max, std::hypot(res.last.us_x[c], res.last.us_y[c]));
-  res.phase_times = solver.phase_times();
+  record_final_state(res, solver, v0);
   res.angle_history_deg = tracker.angles_deg();
   if (res.reason.empty()) {
     if (stopped_steady) {
