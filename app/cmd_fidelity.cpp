@@ -1,6 +1,6 @@
 /// \file cmd_fidelity.cpp
 /// `drumcal fidelity SCENE [--set key=value]... [--rpm R] [--reference DIR]
-///  [--rung "NAME: key=value, key=value"]... [--out DIR] [--jobs N] [--quiet]`
+///  [--rung "NAME: key=value, key=value"]... [--out DIR] [--jobs N] [--resume] [--quiet]`
 ///
 /// The fidelity ladder (solver/fidelity/ladder.hpp): runs the reference (the scene as it is, or
 /// an existing `drumcal run` folder) and each rung (the scene plus the rung's overrides) as
@@ -26,7 +26,7 @@ void register_fidelity(CLI::App& app) {
     std::vector<std::string> sets, rungs;
     double rpm = 0.0;
     int jobs = 1;
-    bool quiet = false;
+    bool quiet = false, resume = false;
   };
   auto o = std::make_shared<Opts>();
   CLI::App* cmd = app.add_subcommand(
@@ -47,6 +47,9 @@ void register_fidelity(CLI::App& app) {
   cmd->add_option("--out", o->out, "output folder (default: out/fidelity)");
   cmd->add_option("--jobs", o->jobs, "runs at a time (threads)")->check(CLI::PositiveNumber);
   cmd->add_flag("--quiet", o->quiet, "no progress line");
+  cmd->add_flag("--resume", o->resume,
+                "reuse the finished runs of an earlier ladder in DIR/runs/ whose resolved scene is the "
+                "same (their wall time is kept)");
   cmd->callback([o, rpm] {
     LadderSpec spec;
     spec.scene_file = o->scene;
@@ -66,6 +69,7 @@ void register_fidelity(CLI::App& app) {
     spec.out_dir = o->out;
     spec.jobs = o->jobs;
     spec.progress = !o->quiet;
+    spec.resume = o->resume;
     const Ladder lad = run_fidelity_ladder(spec);  // InputError before anything runs
     write_ladder_outputs(spec.out_dir, lad);
     std::cout << "reference: " << lad.reference_source;

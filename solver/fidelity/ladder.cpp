@@ -109,6 +109,17 @@ LadderRow row_from_run(const RunResult& r) {
   return row;
 }
 
+/// True when `dir` holds a finished run (result.json) of exactly this resolved scene.
+bool same_run(const std::string& dir, const Scene& scene) {
+  const fs::path d(dir);
+  if (!fs::exists(d / "result.json")) return false;
+  std::ifstream in(d / "scene.resolved.toml");
+  if (!in) return false;
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str() == scene_to_toml(scene);
+}
+
 struct Task {
   Scene scene;
   LadderRow row;  ///< name, overrides, output_dir, is_reference filled in
@@ -261,8 +272,7 @@ void evaluate_ladder(std::vector<LadderRow>& rows, const LadderRow& reference) {
 
 // --- the reference from a run folder ------------------------------------------------------------
 
-LadderRow read_reference_run(const std::string& dir) {
-  const std::string where = "--reference " + dir;
+LadderRow read_run_row(const std::string& dir, const std::string& where) {
   if (!fs::is_directory(dir)) throw InputError(where + ": no such folder (a `drumcal run` --out folder)");
   const std::string path = (fs::path(dir) / "result.json").string();
   std::ifstream in(path);
@@ -274,8 +284,6 @@ LadderRow read_reference_run(const std::string& dir) {
     throw InputError(where + ": " + path + " is not JSON (" + e.what() + ")");
   }
   LadderRow row;
-  row.name = "reference";
-  row.is_reference = true;
   row.output_dir = dir;
   try {
     row.status = j.at("status").get<std::string>();
@@ -295,6 +303,14 @@ LadderRow read_reference_run(const std::string& dir) {
   } catch (const nlohmann::json::exception& e) {
     throw InputError(where + ": " + path + ": missing or malformed key (" + e.what() + ")");
   }
+  return row;
+}
+
+LadderRow read_reference_run(const std::string& dir) {
+  const std::string where = "--reference " + dir;
+  LadderRow row = read_run_row(dir, where);
+  row.name = "reference";
+  row.is_reference = true;
   if (row.status != "ok") throw InputError(where + ": the reference run failed: " + row.reason);
   if (!row.angle_deg) throw InputError(where + ": the reference run has no angle of repose: " + row.reason);
   return row;
@@ -378,11 +394,16 @@ Ladder run_fidelity_ladder(const LadderSpec& spec) {
       const Task& t = tasks[k];
       LadderRow row;
       try {
-        std::error_code ec;
-        fs::remove_all(t.row.output_dir, ec);  // no stale files of an earlier ladder
-        const RunResult r = run_transient(t.scene);
-        write_run_outputs(t.row.output_dir, t.scene, r);
-        row = row_from_run(r);
+        if (spec.resume && same_run(t.row.output_dir, t.scene)) {
+          row = read_run_row(t.row.output_dir, "--resume " + t.row.output_dir);
+          row.reused = true;
+        } else {
+          std::error_code ec;
+          fs::remove_all(t.row.output_dir, ec);  // no stale files of an earlier ladder
+          const RunResult r = run_transient(t.scene);
+          write_run_outputs(t.row.output_dir, t.scene, r);
+          row = row_from_run(r);
+        }
       } catch (const std::exception& e) {  // a failed rung stays in the table
         row.status = "failed";
         row.reason = e.what();
@@ -391,7 +412,8 @@ Ladder run_fidelity_ladder(const LadderSpec& spec) {
       row.is_reference = t.row.is_reference;
       row.overrides = t.row.overrides;
       row.output_dir = t.row.output_dir;
-      std::string extra = row.name + ": " + row.status + ", " + fmt(row.wall_time_s, 1) + " s";
+      std::string extra = row.name + ": " + row.status + ", " + fmt(row.wall_time_s, 1) + " s" +
+                          (row.reused ? " (reused)" : "");
       if (row.angle_deg) extra += ", " + fmt(*row.angle_deg, 2) + " deg";
       if (row.status != "ok") extra += " (" + row.reason + ")";
       done_rows[k] = std::move(row);
@@ -435,7 +457,7 @@ bool write_ladder_outputs(const std::string& out_dir, const Ladder& lad) {
   write_file_atomically((dir / "ladder.csv").string(), [&](std::ostream& o) {
     o << "rung,role,overrides,status,reason,mode,mode_reason,wall_time_s,cells,steps,"
          "angle_of_repose_deg,angle_error_deg,profile_rms_m_s,active_layer_m,active_layer_error_m,pareto,"
-         "steadiness,output_dir\n";
+         "steadiness,reused,output_dir\n";
     for (const auto& r : lad.rows)
       o << csv_field(r.name) << ',' << (r.is_reference ? "reference" : "rung") << ','
         << csv_field(join(r.overrides, " ")) << ',' << r.status << ',' << csv_field(r.reason) << ','
@@ -443,7 +465,8 @@ bool write_ladder_outputs(const std::string& out_dir, const Ladder& lad) {
         << r.cells << ',' << r.steps << ',' << csv_opt(r.angle_deg) << ',' << csv_opt(r.angle_error_deg) << ','
         << csv_opt(r.profile_rms_m_s) << ',' << csv_opt(r.active_layer_m) << ','
         << csv_opt(r.active_layer_error_m) << ',' << (r.pareto ? "true" : "false") << ','
-        << csv_field(r.steadiness) << ',' << csv_field(r.output_dir) << '\n';
+        << csv_field(r.steadiness) << ',' << (r.reused ? "true" : "false") << ',' << csv_field(r.output_dir)
+        << '\n';
   });
 
   nlohmann::json j;
@@ -485,6 +508,7 @@ bool write_ladder_outputs(const std::string& out_dir, const Ladder& lad) {
                     {"active_layer_m", json_opt(r.active_layer_m)},
                     {"active_layer_error_m", json_opt(r.active_layer_error_m)},
                     {"pareto", r.pareto},
+                    {"reused", r.reused},
                     {"output_dir", r.output_dir}});
     if (r.pareto) front.push_back(r.name);
   }

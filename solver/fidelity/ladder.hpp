@@ -79,12 +79,17 @@ struct LadderRow {
   std::vector<LadderProfilePoint> profile;
   std::optional<double> angle_error_deg, profile_rms_m_s, active_layer_error_m;
   bool pareto = false;
+  bool reused = false;                  ///< read from an earlier ladder's run folder (--resume)
 };
 
 /// The reference row read from an existing `drumcal run` folder (DIR/result.json). Throws
 /// InputError naming `--reference DIR` if the folder or the file is missing or malformed, or the
 /// run failed or found no angle of repose.
 LadderRow read_reference_run(const std::string& dir);
+
+/// A row from a `drumcal run` folder's result.json (any status); `where` names it in messages.
+/// Throws InputError if the file is missing or malformed.
+LadderRow read_run_row(const std::string& dir, const std::string& where);
 
 /// Fills each row's errors against `reference` (profile, angle and active layer) and the Pareto
 /// flags of all rows.
@@ -98,6 +103,10 @@ struct LadderSpec {
   std::string out_dir;
   int jobs = 1;                         ///< runs at a time (std::thread)
   bool progress = true;                 ///< a progress line on stderr per finished run
+  /// Reuse a run whose folder (out_dir/runs/<NN>-<name>/) holds a result.json and a
+  /// scene.resolved.toml equal to this run's resolved scene, instead of running it again (a
+  /// killed or extended ladder continues where it stopped; the row keeps the earlier wall time).
+  bool resume = false;
 };
 
 struct Ladder {

@@ -1,6 +1,6 @@
 // `drumcal fidelity` end to end on a tiny ladder (case 06 on a 20 mm grid for 0.3 s): the files,
 // the reference row's zero error, the Pareto flags of the written table, a failing rung kept with
-// its reason, a reference read from a run folder, and bad input (exit 2, the argument named).
+// its reason, --resume, a reference read from a run folder, and bad input (exit 2, the argument named).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -125,6 +125,27 @@ TEST(FidelityCli, TinyLadderWritesTheTableWithAZeroErrorReferenceAndKeepsTheFail
   // a progress line per finished run
   for (const char* name : {"reference: ok", "short: ok", "overpacked bed: failed"})
     EXPECT_NE(c.err.find(name), std::string::npos) << c.err;
+
+  // --resume: the same ladder again reads every finished run instead of running it
+  const Cli c3 = fidelity(kScene + kTiny + kRungs + " --resume --out " + out.string());
+  ASSERT_EQ(c3.code, 0) << c3.out << c3.err;
+  const auto j3 = nlohmann::json::parse(slurp(out / "ladder.json"));
+  ASSERT_EQ(j3["rungs"].size(), 3u);
+  for (size_t k = 0; k < 3; ++k) {
+    EXPECT_TRUE(j3["rungs"][k]["reused"].get<bool>()) << k;
+    EXPECT_EQ(j3["rungs"][k]["wall_time_s"], rungs[k]["wall_time_s"]) << k;
+    EXPECT_EQ(j3["rungs"][k]["angle_error_deg"], rungs[k]["angle_error_deg"]) << k;
+    EXPECT_EQ(j3["rungs"][k]["pareto"], rungs[k]["pareto"]) << k;
+  }
+  EXPECT_NE(c3.err.find("short: ok"), std::string::npos) << c3.err;
+  EXPECT_NE(c3.err.find("(reused)"), std::string::npos) << c3.err;
+  // a changed rung is run again, not reused
+  const Cli c4 = fidelity(kScene + kTiny + " --rung 'short: numerics.end_time_s=0.2' --resume --out " + out.string());
+  ASSERT_EQ(c4.code, 0) << c4.out << c4.err;
+  const auto j4 = nlohmann::json::parse(slurp(out / "ladder.json"));
+  EXPECT_TRUE(j4["rungs"][0]["reused"].get<bool>());
+  EXPECT_FALSE(j4["rungs"][1]["reused"].get<bool>());
+  EXPECT_EQ(j4["rungs"][1]["steps"], 200);
 
   // The same ladder against the reference folder: the reference is read, not run again.
   const fs::path out2 = fs::temp_directory_path() / "drumcal_test_fidelity_ref";
