@@ -1,0 +1,66 @@
+// Fast synthetic twin on the DRUM forward model (not the analytic surrogate): one parameter (the
+// wall friction angle), one speed, 10 mm grid, half a revolution from the flat bed (about 1 s per
+// forward solve). Targets are the model's outputs at delta = 35 deg; Ceres LM from 20 deg (30 %
+// of the range away) must recover it within 2 %. The reduced 2-parameter twin with both
+// optimisers is tests/slow/test_drum_twin_slow.cpp; the full one is experiments/twin/.
+#include "inverse/drum_twin.hpp"
+
+#include "scene/input_error.hpp"
+
+namespace drumcal::twin_test {
+namespace {
+
+TwinCase one_parameter_case() {
+  TwinCase tc;
+  tc.parameters = {{"wall.friction_angle_deg", 35.0, 10.0, 60.0, 20.0, inverse::Scale::kLinear}};
+  tc.speeds = {65.0};
+  tc.r_over_R = {0.4, 0.5, 0.6, 0.7, 0.8, 0.9};
+  tc.fidelity = {{"numerics.cell_size_m", "0.01"}, {"numerics.auto_steady", "false"},
+                 {"numerics.revolutions", "0.5"}, {"numerics.average_revolutions", "0.25"}};
+  tc.max_evaluations = 40;
+  return tc;
+}
+
+TEST(InverseDrumTwin, FidelityWarmStartsKeyIsReadAndChecked) {
+  const std::string head = R"(
+[model]
+name = "drum_surrogate"
+[targets]
+file = "t.toml"
+speeds = [20]
+[[parameter]]
+key = "wall.specularity"
+bounds = [0.001, 1.0]
+start = 0.1
+)";
+  EXPECT_TRUE(inverse::parse_fit_spec(head, "f.toml", ".").warm_starts);  // default
+  EXPECT_FALSE(inverse::parse_fit_spec(head + "[fidelity]\nwarm_starts = false\n", "f.toml", ".").warm_starts);
+  try {
+    inverse::parse_fit_spec(head + "[fidelity]\nwarm_starts = 0\n", "f.toml", ".");
+    ADD_FAILURE() << "warm_starts = 0 accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("fidelity.warm_starts"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("true or false"), std::string::npos) << e.what();
+  }
+}
+
+TEST(InverseDrumTwin, TargetsAreBitIdenticalAtTheTruthWithColdStarts) {
+  const TwinCase tc = one_parameter_case();
+  const auto model = twin_model();
+  Case c;
+  c.rpm = 65.0;
+  c.parameters = truth_point(tc);
+  const CaseResult a = model->evaluate_case(c, twin_fidelity(tc));
+  const CaseResult b = model->evaluate_case(c, twin_fidelity(tc));
+  ASSERT_TRUE(a.ok && b.ok) << a.reason << b.reason;
+  EXPECT_EQ(a.angle_of_repose_deg, b.angle_of_repose_deg);
+  ASSERT_EQ(a.profile.size(), b.profile.size());
+  for (size_t i = 0; i < a.profile.size(); ++i) EXPECT_EQ(a.profile[i].u_t, b.profile[i].u_t);
+}
+
+TEST(InverseDrumTwin, CeresRecoversWallFrictionAngleWithinTwoPercent) {
+  expect_twin_recovered(one_parameter_case(), "ceres_lm");  // measured: 34.42 deg, -1.7 %
+}
+
+}  // namespace
+}  // namespace drumcal::twin_test
