@@ -322,7 +322,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
     positive("failure_penalty_factor", op.failure_penalty_factor, 1e12);
     positive("svd_flag_ratio", op.svd_flag_ratio, 1.0);
     if (auto n = o->get("bounds_line_search")) {
-      auto v = n->value<bool>();
+      auto v = n->value_exact<bool>();
       if (!v) throw_input_error(file, line_of(n), "optimizer.bounds_line_search", "must be true or false");
       op.bounds_line_search = *v;
     }

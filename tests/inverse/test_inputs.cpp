@@ -196,6 +196,11 @@ TEST(InverseInputs, FitSpecParsesAndValidates) {
 
   e = bad("name = \"drum_surrogate\"", "name = \"drum\"");
   EXPECT_NE(e.find("model.base_scene"), std::string::npos) << e;
+
+  // a bool key takes only true or false (toml++ value<bool>() would read 0 / 1 as booleans)
+  e = bad("fd_step = 0.02", "fd_step = 0.02\nbounds_line_search = 1");
+  EXPECT_NE(e.find("optimizer.bounds_line_search"), std::string::npos) << e;
+  EXPECT_NE(e.find("true or false"), std::string::npos) << e;
 }
 
 TEST(InverseInputs, BundledStudyFitSpecsParse) {
