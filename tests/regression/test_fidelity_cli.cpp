@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <unistd.h>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -40,14 +41,20 @@ std::string slurp(const fs::path& p) {
 }
 
 Cli fidelity(const std::string& args) {
-  const fs::path o = fs::temp_directory_path() / "drumcal_fidelity_stdout.txt";
-  const fs::path e = fs::temp_directory_path() / "drumcal_fidelity_stderr.txt";
+  // per process: ctest -j runs this file's tests concurrently, each in its own process (a shared
+  // file name let one test read the other's stderr)
+  const std::string tag = std::to_string(::getpid());
+  const fs::path o = fs::temp_directory_path() / ("drumcal_fidelity_stdout_" + tag + ".txt");
+  const fs::path e = fs::temp_directory_path() / ("drumcal_fidelity_stderr_" + tag + ".txt");
   const std::string cmd = std::string(DRUMCAL_BINARY) + " fidelity " + args + " >" + o.string() + " 2>" + e.string();
   const int rc = std::system(cmd.c_str());
   Cli c;
   c.code = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
   c.out = slurp(o);
   c.err = slurp(e);
+  std::error_code ec;
+  fs::remove(o, ec);
+  fs::remove(e, ec);
   return c;
 }
 
