@@ -558,18 +558,7 @@ bool write_ladder_outputs(const std::string& out_dir, const Ladder& lad) {
   }
   g << "unset multiplot\n";
   write_text_atomically(gp_path, g.str());
-  if (!run_gnuplot(gp_path)) {
-    std::error_code ec;
-    fs::remove(png_tmp, ec);
-    return false;
-  }
-  std::error_code ec;
-  fs::rename(png_tmp, png, ec);
-  if (ec) {
-    std::cerr << "drumcal fidelity: warning: cannot move " << png_tmp << " to " << png << ": " << ec.message() << "\n";
-    return false;
-  }
-  return true;
+  return finish_png(gp_path, png_tmp, png);
 }
 
 std::string ladder_markdown(const Ladder& lad) {

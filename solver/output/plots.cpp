@@ -88,18 +88,6 @@ bool run_gnuplot(const std::string& script) {
   return true;
 }
 
-namespace {
-
-/// Preamble: terminal, temporary output (renamed over the PNG after gnuplot succeeds).
-std::string preamble(const std::string& png_tmp, int w, int h) {
-  std::ostringstream g;
-  const std::string term = gnuplot_png_terminal().empty() ? "pngcairo" : gnuplot_png_terminal();
-  g << "set terminal " << term << " size " << w << "," << h
-    << (term == "pngcairo" ? " enhanced font 'Sans,11'" : " enhanced") << "\n"
-    << "set output " << quote(png_tmp) << "\n";
-  return g.str();
-}
-
 bool finish_png(const std::string& script, const std::string& png_tmp, const std::string& png) {
   if (!run_gnuplot(script)) {
     std::error_code ec;
@@ -114,6 +102,18 @@ bool finish_png(const std::string& script, const std::string& png_tmp, const std
     return false;
   }
   return true;
+}
+
+namespace {
+
+/// Preamble: terminal, temporary output (renamed over the PNG after gnuplot succeeds).
+std::string preamble(const std::string& png_tmp, int w, int h) {
+  std::ostringstream g;
+  const std::string term = gnuplot_png_terminal().empty() ? "pngcairo" : gnuplot_png_terminal();
+  g << "set terminal " << term << " size " << w << "," << h
+    << (term == "pngcairo" ? " enhanced font 'Sans,11'" : " enhanced") << "\n"
+    << "set output " << quote(png_tmp) << "\n";
+  return g.str();
 }
 
 }  // namespace

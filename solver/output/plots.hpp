@@ -18,6 +18,9 @@ bool gnuplot_available();
 std::string gnuplot_png_terminal();
 /// Runs gnuplot on `script` (path); returns false (with a warning on stderr) on failure.
 bool run_gnuplot(const std::string& script);
+/// Runs gnuplot on `script`, which writes `png_tmp`, then renames it to `png` (no half-written
+/// picture is left under the final name); false with a warning on failure.
+bool finish_png(const std::string& script, const std::string& png_tmp, const std::string& png);
 
 struct FlowPlotOptions {
   std::string title;                     ///< first title line, e.g. "case05, 20 rpm, time average"
