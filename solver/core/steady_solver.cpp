@@ -134,10 +134,8 @@ struct MapContext {
   int max_evaluations = 0;
   std::vector<double> x_in, best_g;  ///< scratch; G(x) of the best iterate so far
   double best_residual = std::numeric_limits<double>::infinity();
-  long best_at = 0;
   double best_at_window_start = std::numeric_limits<double>::infinity();
   long window_start = 0;
-  bool stalled = false;
   bool converged = false;  ///< max |G(x) - x| <= tol reached at some evaluation
   double tol = 1e-4;
   std::string failure;
@@ -211,13 +209,11 @@ int map_function(N_Vector xv, N_Vector fv, void* user) {
   if (r < ctx->best_residual) {
     ctx->best_residual = r;
     ctx->best_g.assign(out, out + m);
-    ctx->best_at = ctx->report->map_evaluations;
   }
   // Stall detection: no halving of the best residual within kStallWindow map evaluations means no steady
   // state within reach (oscillating surface, slumping) or a map too noisy for the method.
   if (ctx->report->map_evaluations - ctx->window_start >= kStallWindow) {
     if (ctx->best_residual > 0.5 * ctx->best_at_window_start) {
-      ctx->stalled = true;
       char buf[240];
       std::snprintf(buf, sizeof buf,
                     "stalled: the best residual %.3g did not halve within %d map evaluations (largest change: %s, "
