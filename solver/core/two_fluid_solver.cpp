@@ -93,6 +93,39 @@ std::vector<Eigen::Vector2d> gauss_gradient(const DrumMesh& mesh, FaceValue&& fa
   return out;
 }
 
+/// Barth-Jespersen limited gradient (Barth & Jespersen, AIAA paper 89-0366, 1989): g scaled by
+/// the largest psi in [0, 1] for which the reconstruction q_P + psi g.(x_f - x_P) at every
+/// interior face of P stays within the min and max of q over P and its face neighbours. A field
+/// that is linear on the grid is not limited (psi = 1); at an extremum psi -> 0 (first order).
+/// Wall faces carry no convective flux and are left out.
+std::vector<Eigen::Vector2d> barth_jespersen(const DrumMesh& mesh, const Eigen::VectorXd& q,
+                                             const std::vector<Eigen::Vector2d>& g) {
+  const int n = mesh.num_cells();
+  std::vector<double> lo(q.data(), q.data() + n), hi(lo);
+  for (const Face& fc : mesh.faces()) {
+    if (fc.neighbour < 0) continue;
+    const int P = fc.owner, N = fc.neighbour;
+    lo[P] = std::min(lo[P], q[N]);
+    hi[P] = std::max(hi[P], q[N]);
+    lo[N] = std::min(lo[N], q[P]);
+    hi[N] = std::max(hi[N], q[P]);
+  }
+  std::vector<double> psi(n, 1.0);
+  auto limit = [&](int c, const Eigen::Vector2d& xf) {
+    const double dq = g[c].dot(xf - mesh.centroid(c));
+    if (dq > 0) psi[c] = std::min(psi[c], (hi[c] - q[c]) / dq);
+    else if (dq < 0) psi[c] = std::min(psi[c], (lo[c] - q[c]) / dq);
+  };
+  for (const Face& fc : mesh.faces()) {
+    if (fc.neighbour < 0) continue;
+    limit(fc.owner, fc.centre);
+    limit(fc.neighbour, fc.centre);
+  }
+  std::vector<Eigen::Vector2d> out(n);
+  for (int c = 0; c < n; ++c) out[c] = std::max(psi[c], 0.0) * g[c];
+  return out;
+}
+
 double harmonic(double a, double b) { return (a > 0 && b > 0) ? 2.0 * a * b / (a + b) : 0.0; }
 
 /// Fraction of a convex polygon's area below the line y = h (Sutherland-Hodgman clip).
@@ -161,12 +194,22 @@ Eigen::Vector2d TwoFluidSolver::wall_velocity(const Eigen::Vector2d& x) const {
   return {-w * x.y(), w * x.x()};
 }
 
+double TwoFluidSolver::wall_slip_offset(const Face& fc) const {
+  // The Johnson-Jackson slip is the solids velocity AT the wall relative to the wall (Eq. 26):
+  // the cell value extrapolated to the face with the cell's limited gradient (lagged), not the
+  // cell-centre value, whose slip is off by omega h / 2 in rigid rotation (first order in h).
+  const int P = fc.owner;
+  if (!scene_.numerics.wall_slip_extrapolation || lgrad_usx_.empty()) return 0.0;
+  const Eigen::Vector2d r = fc.centre - mesh_.centroid(P), t(-fc.normal.y(), fc.normal.x());
+  return Eigen::Vector2d(lgrad_usx_[P].dot(r), lgrad_usy_[P].dot(r)).dot(t);
+}
+
 WallResponse TwoFluidSolver::wall_response(const Face& fc, double& slip) const {
   const int P = fc.owner;
   const Cell& k = cell_[P];
   const Eigen::Vector2d uw = wall_velocity(fc.centre);
   const Eigen::Vector2d t(-fc.normal.y(), fc.normal.x());  // direction of counter-clockwise motion
-  slip = Eigen::Vector2d(f_.us_x[P] - uw.x(), f_.us_y[P] - uw.y()).dot(t);
+  slip = Eigen::Vector2d(f_.us_x[P] - uw.x(), f_.us_y[P] - uw.y()).dot(t) + wall_slip_offset(fc);
   const double n_f = wall_normal_stress(scene_.models.friction.model, k.p_kin, k.p_fr);
   return wall_->evaluate({std::max(f_.alpha_s[P], 0.0), k.g0, k.theta, slip, n_f});
 }
@@ -271,7 +314,8 @@ double TwoFluidSolver::solids_volume() const {
 
 /// Gauss gradients. kind 0: zero normal gradient at the wall (face value = cell value);
 /// kind 1: wall value extrapolated with the previous gradient (pressures);
-/// kind 2/3: solids velocity x/y (wall velocity for no-slip, cell value otherwise);
+/// kind 2/3: solids velocity x/y (wall velocity for no-slip; otherwise the cell value, or with
+/// numerics.wall_slip_extrapolation the value extrapolated with the previous gradient);
 /// kind 4/5: gas velocity x/y (no-slip: wall velocity).
 void TwoFluidSolver::gradients(const Eigen::VectorXd& q, std::vector<Eigen::Vector2d>& g,
                                int kind) const {
@@ -281,6 +325,11 @@ void TwoFluidSolver::gradients(const Eigen::VectorXd& q, std::vector<Eigen::Vect
     if (N >= 0) return fc.weight * q[P] + (1 - fc.weight) * q[N];
     if (kind == 1) return q[P] + g[P].dot(fc.centre - mesh_.centroid(P));
     if ((kind == 2 || kind == 3) && solids_no_slip) return wall_velocity(fc.centre)[kind - 2];
+    // slip walls with numerics.wall_slip_extrapolation: the cell value extrapolated with the
+    // previous gradient (a zero normal gradient biases the wall ring's strain by omega in rigid
+    // rotation); otherwise the cell value
+    if ((kind == 2 || kind == 3) && scene_.numerics.wall_slip_extrapolation)
+      return q[P] + g[P].dot(fc.centre - mesh_.centroid(P));
     if (kind == 4 || kind == 5) return wall_velocity(fc.centre)[kind - 4];
     return q[P];
   });
@@ -289,6 +338,10 @@ void TwoFluidSolver::gradients(const Eigen::VectorXd& q, std::vector<Eigen::Vect
 void TwoFluidSolver::update_closures(bool update_theta) {
   gradients(f_.us_x, grad_usx_, 2);
   gradients(f_.us_y, grad_usy_, 3);
+  if (scene_.numerics.convection_scheme == "linear_upwind" || scene_.numerics.wall_slip_extrapolation) {
+    lgrad_usx_ = barth_jespersen(mesh_, f_.us_x, grad_usx_);
+    lgrad_usy_ = barth_jespersen(mesh_, f_.us_y, grad_usy_);
+  }
   gradients(f_.ug_x, grad_ugx_, 4);
   gradients(f_.ug_y, grad_ugy_, 5);
   compute_closures(update_theta);
@@ -553,6 +606,13 @@ void TwoFluidSolver::predict_momentum(bool solids, double dt, const FlowField& o
   }
   const std::vector<Eigen::Vector2d> R = reconstruct(vf);
 
+  const bool linear_upwind = scene_.numerics.convection_scheme == "linear_upwind";
+  std::vector<Eigen::Vector2d> lgx, lgy;  // limited velocity gradients (linear upwind only)
+  if (linear_upwind) {
+    lgx = solids ? lgrad_usx_ : barth_jespersen(mesh_, ux, gx);
+    lgy = solids ? lgrad_usy_ : barth_jespersen(mesh_, uy, gy);
+  }
+
   FixedPatternAssembler& as = ls_->mom_asm[solids ? 0 : 1];
   as.begin(2 * n, 2 * n);
   Eigen::VectorXd b = Eigen::VectorXd::Zero(2 * n);
@@ -620,8 +680,11 @@ void TwoFluidSolver::predict_momentum(bool solids, double dt, const FlowField& o
         add(rN, 2 * P + e, -c2);
       }
     }
-    // Convection, non-conservative first-order upwind with the lagged mass flux: the inflow into
-    // a cell adds m_in (u_cell - u_upwind).
+    // Convection, non-conservative upwind with the lagged mass flux m_f (P -> N): cell P gains
+    // m_f (u_f - u_P), cell N loses m_f (u_f - u_N). First order, u_f = u_upwind: implicit (the
+    // inflow into a cell adds m_in (u_cell - u_upwind)). Linear upwind (convection_scheme):
+    // u_f = u_up + psi grad(u)_up.(x_f - x_up), the correction to upwind deferred to the right-hand
+    // side with the current iterate's limited gradients (it converges with the outer iterations).
     const int up = phi[fi] >= 0 ? P : N;
     const double mf = rho * frac(up) * phi[fi];
     const double inN = std::max(mf, 0.0), inP = std::max(-mf, 0.0);
@@ -630,6 +693,14 @@ void TwoFluidSolver::predict_momentum(bool solids, double dt, const FlowField& o
       add(2 * N + d, 2 * P + d, -inN);
       add(2 * P + d, 2 * P + d, inP);
       add(2 * P + d, 2 * N + d, -inP);
+    }
+    if (linear_upwind) {
+      const Eigen::Vector2d r = fc.centre - mesh_.centroid(up);
+      const double dx = lgx[up].dot(r), dy = lgy[up].dot(r);
+      b[2 * P] -= mf * dx;
+      b[2 * P + 1] -= mf * dy;
+      b[2 * N] += mf * dx;
+      b[2 * N + 1] += mf * dy;
     }
   }
   for (int fi : mesh_.wall_faces()) {
@@ -660,7 +731,7 @@ void TwoFluidSolver::predict_momentum(bool solids, double dt, const FlowField& o
         add(2 * P + i, 2 * P + j, coef);
       }
       if (wr.no_slip) b[2 * P + i] += cs * uw[i];
-      else b[2 * P + i] += (wr.tau - wr.dtau_dslip * (slip0 + uw.dot(t))) * A * t[i];
+      else b[2 * P + i] += (wr.tau - wr.dtau_dslip * (slip0 + uw.dot(t) - wall_slip_offset(fc))) * A * t[i];
     }
   }
   const bool same_pattern = as.finish();

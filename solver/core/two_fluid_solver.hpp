@@ -9,7 +9,8 @@
 ///  1. closures at the current iterate (Theta lagged by one step in the algebraic form);
 ///  2. momentum predictor per phase, one sparse system for both velocity components (the wall
 ///     and the normal-stress terms couple them): inertia, implicit own-phase drag K u_k with the
-///     other phase's velocity lagged, implicit first-order upwind convection, implicit viscous and
+///     other phase's velocity lagged, implicit first-order upwind convection (or linear upwind by
+///     deferred correction, numerics.convection_scheme), implicit viscous and
 ///     frictional stress (normal-gradient part; tangential parts of the transpose/bulk terms
 ///     lagged), the wall condition linearised implicitly, and the pressure, solids-pressure and
 ///     gravity forces as face forces reconstructed to the cells;
@@ -120,6 +121,8 @@ class TwoFluidSolver {
   void update_closures(bool update_theta);
   /// The wall model at a wall face for the current field; slip = solids slip along the tangent.
   WallResponse wall_response(const Face& fc, double& slip) const;
+  /// Solids slip at the wall face minus the slip at the wall cell's centre (tangential, m/s).
+  double wall_slip_offset(const Face& fc) const;
   /// Momentum predictor of one phase (solids = true) for both components; returns HbyA and
   /// the per-unit-volume diagonal A (so rAU = 1/A) per cell.
   void predict_momentum(bool solids, double dt, const FlowField& old, std::vector<Eigen::Vector2d>& HbyA,
@@ -151,6 +154,7 @@ class TwoFluidSolver {
   std::unique_ptr<DragModel> drag_;
   std::vector<Cell> cell_;
   std::vector<Eigen::Vector2d> grad_usx_, grad_usy_, grad_ugx_, grad_ugy_;
+  std::vector<Eigen::Vector2d> lgrad_usx_, lgrad_usy_;  ///< Barth-Jespersen limited solids velocity gradients
   struct LinearSolvers;
   std::unique_ptr<LinearSolvers> ls_;
   PhaseTimes times_;

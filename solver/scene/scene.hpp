@@ -149,6 +149,15 @@ struct NumericsSpec {
   /// numerics.stress_stabilisation: beta of the stabilisation of the lagged solids stress parts
   /// (TwoFluidSolver::predict_momentum); cancels at a steady state, changes transients.
   double stress_stabilisation = 0.0;
+  /// numerics.convection_scheme: momentum convection, "upwind" (first order) or "linear_upwind"
+  /// (second-order upwind as in the study's Fluent set-up: face value from the upwind cell's
+  /// Barth-Jespersen-limited gradient, as a deferred correction on the upwind matrix)
+  std::string convection_scheme = "upwind";
+  /// numerics.wall_slip_extrapolation: the Johnson-Jackson slip taken at the wall face (the wall
+  /// cell's value extrapolated with its limited gradient; the wall ring's velocity gradient with
+  /// the extrapolated wall value) instead of at the wall cell's centre (first order: off by
+  /// omega h / 2 in rigid rotation)
+  bool wall_slip_extrapolation = false;
   RegularisationSpec regularisation;
 };
 

@@ -255,6 +255,13 @@ std::vector<KeyInfo> build_keys() {
                         Range{0.0, false, 100.0, false},
                         "beta of the implicit stabilisation of the lagged solids stress parts (both-sides "
                         "diffusion, cancels at a steady state; 0 = none)"));
+  k.push_back(enum_key("numerics.convection_scheme", DRUMCAL_MEMBER(numerics.convection_scheme),
+                       {"upwind", "linear_upwind"},
+                       "momentum convection: first-order upwind, or second-order linear upwind (the "
+                       "study's 'second order upwind'; limited gradient, deferred correction)"));
+  k.push_back(bool_key("numerics.wall_slip_extrapolation", DRUMCAL_MEMBER(numerics.wall_slip_extrapolation),
+                       "Johnson-Jackson wall slip at the wall face (cell value extrapolated with its "
+                       "limited gradient) instead of at the wall cell's centre"));
   k.push_back(float_key("numerics.steady_stress_stabilisation",
                         DRUMCAL_MEMBER(numerics.steady_stress_stabilisation), "-", Range{0.0, false, 100.0, false},
                         "steady mode: numerics.stress_stabilisation used in the pseudo-time map (the steady "

@@ -139,11 +139,66 @@ TEST(SolverAnalytic, FullDrumStaysInRigidRotation) {
               worst, deviation_from_rigid(sol, omega) / (omega * R), a.minCoeff(), a.maxCoeff());
   EXPECT_NEAR(a.minCoeff(), 0.3, 1e-3);
   EXPECT_NEAR(a.maxCoeff(), 0.3, 1e-3);
-  // KNOWN SOLVER DEFICIT (README "Known solver limitations"): the target 1e-3 of omega R is NOT
-  // met; measured 1.85e-2 after 0.1 s (4.6e-2 before the wall-face fix of 2026-12-14), an outward
-  // drift largest in the wall ring. Regression guard at ~1.6x the measured level, not the target.
+  // With the default first-order upwind convection the target 1e-3 of omega R is NOT met:
+  // 1.85e-2 after 0.1 s, a loss of tangential speed that grows linearly in time and halves with
+  // h (first-order convection error; RigidRotationSecondOrderConvection below meets the target).
+  // Regression guard at ~1.6x the measured level, not the target.
   std::printf("[rigid] max deviation %.3e of omega R: %s the target 1e-3\n", worst, worst < 1e-3 ? "meets" : "MISSES");
   EXPECT_LT(worst, 3e-2);
+}
+
+namespace {
+struct RigidRun {
+  double max_dev = 0, l2_dev = 0;  ///< max over cells (both phases) and solids L2, / (omega R), after 0.1 s
+};
+/// The full drum of FullDrumStaysInRigidRotation on a grid of cell size h with the given momentum
+/// convection scheme and wall-slip treatment, 100 steps of 1e-3 s.
+RigidRun rigid_rotation_run(double h, const std::string& scheme, bool wall_slip_extrapolation) {
+  Scene s;
+  s.models.friction.model = "none";
+  s.gas.density_kgm3 = s.particles.density_kgm3;
+  s.numerics.nonlinear_tol = 1e-8;
+  s.numerics.convection_scheme = scheme;
+  s.numerics.wall_slip_extrapolation = wall_slip_extrapolation;
+  const double omega = s.operation.omega(), R = s.drum.radius();
+  TwoFluidSolver sol(s, DrumMesh::build(R, h));
+  fill_uniform(sol, 0.3);
+  sol.set_rigid_rotation();
+  sol.refresh_closures();
+  RigidRun out;
+  for (int k = 0; k < 100; ++k) {
+    const StepReport r = sol.advance(1e-3);
+    EXPECT_TRUE(r.ok) << r.reason;
+    if (!r.ok) return out;
+    out.max_dev = std::max(out.max_dev, max_deviation_from_rigid(sol, omega) / (omega * R));
+  }
+  out.l2_dev = deviation_from_rigid(sol, omega) / (omega * R);
+  return out;
+}
+}  // namespace
+
+TEST(SolverAnalytic, RigidRotationSecondOrderConvection) {
+  // The same exact solution with second-order (linear upwind, Barth-Jespersen limited) momentum
+  // convection, the study's "second order upwind", and the Johnson-Jackson slip taken at the wall
+  // face (numerics.wall_slip_extrapolation): the velocity field is linear, so both the face
+  // values and the wall slip are exact up to the gradient's error. Measured (2026-12-17), max /
+  // L2 of omega R after 0.1 s: 10 mm 2.75e-3 / 9.27e-4, 5 mm 8.04e-4 / 2.10e-4 (L2 order 2.1);
+  // upwind 1.85e-2 / 1.42e-2 and 9.92e-3 / 7.24e-3 (order 0.97). With linear upwind but the slip
+  // at the cell centre the wall ring keeps 4.5e-3 at 5 mm (slip off by omega h / 2).
+  const RigidRun lu10 = rigid_rotation_run(0.01, "linear_upwind", true);
+  const RigidRun lu5 = rigid_rotation_run(0.005, "linear_upwind", true);
+  const RigidRun cc5 = rigid_rotation_run(0.005, "linear_upwind", false);
+  const RigidRun up10 = rigid_rotation_run(0.01, "upwind", true);
+  const RigidRun up5 = rigid_rotation_run(0.005, "upwind", true);
+  const double order_lu = std::log2(lu10.l2_dev / lu5.l2_dev), order_up = std::log2(up10.l2_dev / up5.l2_dev);
+  std::printf("[rigid] linear upwind + wall-face slip: max %.3e / %.3e, L2 %.3e / %.3e (10 / 5 mm), L2 order %.2f\n",
+              lu10.max_dev, lu5.max_dev, lu10.l2_dev, lu5.l2_dev, order_lu);
+  std::printf("[rigid] upwind: L2 %.3e / %.3e, order %.2f; linear upwind, slip at the cell centre: 5 mm max %.3e\n",
+              up10.l2_dev, up5.l2_dev, order_up, cc5.max_dev);
+  EXPECT_LT(lu5.max_dev, 1e-3);  // the target, at the study's 5 mm grid
+  EXPECT_GT(order_lu, 1.7);      // second order
+  EXPECT_NEAR(order_up, 1.0, 0.25);  // first order
+  EXPECT_GT(cc5.max_dev, 3e-3);  // the cell-centre slip is what the wall-face slip removes
 }
 
 // ---------------------------------------------------------------------------------------------
