@@ -157,7 +157,7 @@ struct NumericsSpec {
   /// cell's value extrapolated with its limited gradient; the wall ring's velocity gradient with
   /// the extrapolated wall value) instead of at the wall cell's centre (first order: off by
   /// omega h / 2 in rigid rotation)
-  bool wall_slip_extrapolation = false;
+  bool wall_slip_extrapolation = true;
   RegularisationSpec regularisation;
 };
 

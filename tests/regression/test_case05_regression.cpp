@@ -41,11 +41,15 @@ TEST(Case05Regression, CoarseShortRunAt20RpmMatchesTheBaseline) {
   //  --set numerics.end_time_s=0.5 --set numerics.average_revolutions=0.05`):
   // angle_of_repose_deg 7.3735, active_layer_thickness_m 0.02981 (500 steps, 1500 outer
   // iterations, no rejected step). (At commit 5e55b64 the same run gave 8.336 deg, 0.01863 m.)
+  // Re-recorded 2026-12-17 (session 4) when numerics.wall_slip_extrapolation became the default
+  // (the Johnson-Jackson slip at the wall face instead of the wall cell's centre), commit after
+  // 14ee00e: angle_of_repose_deg 10.519, active_layer_thickness_m 0.01478 (500 steps, 1500 outer
+  // iterations, no rejected step); with the old wall treatment the same build gives 7.3735 deg.
   // Tolerances: 0.75 deg and 3 mm (0.3 of a 10 mm cell) -- well above round-off, below what a
   // model or discretisation change moves at this grid (the two solver versions above differ by
   // 1 deg and 11 mm). This run is 1/6 revolution into the start-up from a flat bed, so the values
   // are NOT physical results (the bed has not reached its dynamic angle), only a fingerprint of
   // the solver: re-record them, with a note here, when the solver changes on purpose.
-  EXPECT_NEAR(r.diagnostics.surface.angle_deg, 7.3735, 0.75);
-  EXPECT_NEAR(r.diagnostics.active_layer.thickness_m, 0.02981, 3e-3);
+  EXPECT_NEAR(r.diagnostics.surface.angle_deg, 10.519, 0.75);
+  EXPECT_NEAR(r.diagnostics.active_layer.thickness_m, 0.01478, 3e-3);
 }

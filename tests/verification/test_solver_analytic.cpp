@@ -388,7 +388,9 @@ TEST(SolverAnalytic, HomogeneousCoolingIsFirstOrderInTime) {
     const Cooling c = cooling(dt, t_end);
     err.push_back((c.theta - c.exact) / c.exact);
     std::printf("  %10.3e  %12.6e  %12.6e  %10.3e  %9.2e  %9.2e\n", dt, c.theta, c.exact, err.back(), c.spread, c.speed);
-    EXPECT_LT(c.spread, 1e-9) << "Theta is not uniform at dt " << dt;
+    // Uniform to round-off: 1.1e-12 with the slip at the wall cell's centre, 2.7e-9 with the
+    // wall-face slip (its wall-ring gradient iteration leaves velocities of 5e-11 m/s).
+    EXPECT_LT(c.spread, 1e-8) << "Theta is not uniform at dt " << dt;
   }
   std::printf("  error ratios on halving dt: %.3f %.3f\n", err[0] / err[1], err[1] / err[2]);
   EXPECT_NEAR(err[0] / err[1], 2.0, 0.2);
