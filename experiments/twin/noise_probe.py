@@ -6,10 +6,16 @@ Per speed, at the true parameters of the twin:
   2. truth against truth*(1+1e-3), one parameter at a time: angle and profile changes;
   3. noise: --samples runs with wall.specularity*(1 + i*1e-12) (changes far below any physical
      effect): standard deviation and range of the angle and of each profile point;
-  4. signal: central changes over +-0.05 of each scaled range (the fits' fd_step).
+  4. signal: central changes over +-h of each scaled range, h = the spec's fd_step (else its
+     covariance_fd_step, else 0.05), or each of --steps h1,h2,...;
+  5. with --revolutions R1,R2,...: run length at the truth, numerics.revolutions = R (the spec's
+     average_revolutions kept) against the spec's own run length (or --set's): angle and profile changes.
 
     python3 experiments/twin/noise_probe.py --spec experiments/twin/twin_ceres.toml \
         --out experiments/twin/results/noise.csv
+    python3 experiments/twin/noise_probe.py --spec experiments/twin/twin_ceres_stab4.toml \
+        --set numerics.revolutions=1.0 --steps 0.01,0.05 --revolutions 1.5,2,3 \
+        --out experiments/twin/results/noise_stab4.csv
 
 Writes one CSV row per (speed, test, parameter) and prints a markdown table.
 """
@@ -36,20 +42,26 @@ def main():
     ap.add_argument("--drumcal", default=os.path.join(ROOT, "build", "drumcal"))
     ap.add_argument("--speeds", default="20,42,65")
     ap.add_argument("--samples", type=int, default=6)
+    ap.add_argument("--steps", help="comma-separated scaled half-steps of the signal test (default: the spec's fd_step)")
+    ap.add_argument("--revolutions", help="comma-separated numerics.revolutions for the run-length test (default: none)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="sets",
+                    help="extra scene override after the spec's (repeatable), e.g. numerics.revolutions=1.0")
     ap.add_argument("--out", required=True)
     a = ap.parse_args()
     with open(a.spec, "rb") as f:
         spec = tomllib.load(f)
     sdir = os.path.dirname(os.path.abspath(a.spec))
     scene = os.path.normpath(os.path.join(sdir, spec["model"]["base_scene"]))
-    base_sets = list(spec["model"].get("overrides", [])) + list(spec["fidelity"].get("overrides", []))
+    base_sets = list(spec["model"].get("overrides", [])) + list(spec["fidelity"].get("overrides", [])) + a.sets
     par = {p["key"]: p for p in spec["parameter"]}
     h = float(spec["optimizer"].get("fd_step", spec["optimizer"].get("covariance_fd_step", 0.05)))
+    steps = [float(x) for x in a.steps.split(",")] if a.steps else [h]
+    revs = [float(x) for x in a.revolutions.split(",")] if a.revolutions else []
     tmp = tempfile.mkdtemp(prefix="twin-noise-")
 
-    def run(rpm, params):
+    def run(rpm, params, extra=()):
         cmd = [a.drumcal, "run", scene, "--quiet", "--out", tmp]
-        for s in base_sets + [f"{k}={v!r}" for k, v in params.items()] + [f"operation.rpm={rpm!r}"]:
+        for s in base_sets + list(extra) + [f"{k}={v!r}" for k, v in params.items()] + [f"operation.rpm={rpm!r}"]:
             cmd += ["--set", s]
         p = subprocess.run(cmd, capture_output=True, text=True)
         if p.returncode != 0:
@@ -95,14 +107,21 @@ def main():
                          d_angle_deg=st.stdev(angles), d_profile_max=max(sds),
                          d_profile_rms=math.sqrt(sum(s * s for s in sds) / len(sds)),
                          note=f"angle sd (d_angle_deg) and range {max(angles) - min(angles):.3f} deg; profile sd max and rms"))
-        for k in TRUTH:
-            qm, qp = dict(TRUTH), dict(TRUTH)
-            qm[k], qp[k] = shift(k, -h), shift(k, h)
-            am, pm, _ = run(rpm, qm)
-            apl, ppl, _ = run(rpm, qp)
-            dmax, drms = dprof(pm, ppl)
-            rows.append(dict(rpm=rpm, test=f"signal +-{h:g} scaled", parameter=k, d_angle_deg=apl - am,
-                             d_profile_max=dmax, d_profile_rms=drms, note=f"{k} {qm[k]:.4g} .. {qp[k]:.4g}"))
+        for hs in steps:
+            for k in TRUTH:
+                qm, qp = dict(TRUTH), dict(TRUTH)
+                qm[k], qp[k] = shift(k, -hs), shift(k, hs)
+                am, pm, _ = run(rpm, qm)
+                apl, ppl, _ = run(rpm, qp)
+                dmax, drms = dprof(pm, ppl)
+                rows.append(dict(rpm=rpm, test=f"signal +-{hs:g} scaled", parameter=k, d_angle_deg=apl - am,
+                                 d_profile_max=dmax, d_profile_rms=drms, note=f"{k} {qm[k]:.4g} .. {qp[k]:.4g}"))
+        for R in revs:
+            ar, pr, wr = run(rpm, TRUTH, [f"numerics.revolutions={R!r}"])
+            dmax, drms = dprof(p0, pr)
+            rows.append(dict(rpm=rpm, test=f"{R:g} rev against the spec's length", parameter="", d_angle_deg=ar - a0,
+                             d_profile_max=dmax, d_profile_rms=drms,
+                             note=f"angle {ar:.4f} vs {a0:.4f} deg; wall {wr:.2f} s"))
         print(f"{rpm:g} rpm done", file=sys.stderr, flush=True)
     tmp_csv = a.out + ".tmp"
     with open(tmp_csv, "w", newline="") as f:
