@@ -323,12 +323,12 @@ void TwoFluidSolver::gradients(const Eigen::VectorXd& q, std::vector<Eigen::Vect
   g = gauss_gradient(mesh_, [&](const Face& fc) {
     const int P = fc.owner, N = fc.neighbour;
     if (N >= 0) return fc.weight * q[P] + (1 - fc.weight) * q[N];
-    if (kind == 1) return q[P] + g[P].dot(fc.centre - mesh_.centroid(P));
-    if ((kind == 2 || kind == 3) && solids_no_slip) return wall_velocity(fc.centre)[kind - 2];
-    // slip walls with numerics.wall_slip_extrapolation: the cell value extrapolated with the
-    // previous gradient (a zero normal gradient biases the wall ring's strain by omega in rigid
-    // rotation); otherwise the cell value
-    if ((kind == 2 || kind == 3) && scene_.numerics.wall_slip_extrapolation)
+    const bool solids_velocity = kind == 2 || kind == 3;
+    if (solids_velocity && solids_no_slip) return wall_velocity(fc.centre)[kind - 2];
+    // pressures, and the solids velocity at a slip wall with numerics.wall_slip_extrapolation (a
+    // zero normal gradient biases the wall ring's strain by omega in rigid rotation): the cell
+    // value extrapolated with the previous gradient
+    if (kind == 1 || (solids_velocity && scene_.numerics.wall_slip_extrapolation))
       return q[P] + g[P].dot(fc.centre - mesh_.centroid(P));
     if (kind == 4 || kind == 5) return wall_velocity(fc.centre)[kind - 4];
     return q[P];
@@ -606,12 +606,15 @@ void TwoFluidSolver::predict_momentum(bool solids, double dt, const FlowField& o
   }
   const std::vector<Eigen::Vector2d> R = reconstruct(vf);
 
+  // Limited velocity gradients (linear upwind only): the solids' from update_closures, the gas's here.
   const bool linear_upwind = scene_.numerics.convection_scheme == "linear_upwind";
-  std::vector<Eigen::Vector2d> lgx, lgy;  // limited velocity gradients (linear upwind only)
-  if (linear_upwind) {
-    lgx = solids ? lgrad_usx_ : barth_jespersen(mesh_, ux, gx);
-    lgy = solids ? lgrad_usy_ : barth_jespersen(mesh_, uy, gy);
+  std::vector<Eigen::Vector2d> gas_lgx, gas_lgy;
+  if (linear_upwind && !solids) {
+    gas_lgx = barth_jespersen(mesh_, ux, gx);
+    gas_lgy = barth_jespersen(mesh_, uy, gy);
   }
+  const std::vector<Eigen::Vector2d>& lgx = solids ? lgrad_usx_ : gas_lgx;
+  const std::vector<Eigen::Vector2d>& lgy = solids ? lgrad_usy_ : gas_lgy;
 
   FixedPatternAssembler& as = ls_->mom_asm[solids ? 0 : 1];
   as.begin(2 * n, 2 * n);

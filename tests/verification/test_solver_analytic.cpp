@@ -111,48 +111,17 @@ TEST(SolverAnalytic, DrumAtRestKeepsAFlatStillBed) {
 }
 
 // ---------------------------------------------------------------------------------------------
-TEST(SolverAnalytic, FullDrumStaysInRigidRotation) {
-  // Known answer: every cell at alpha_s = 0.3 (below alpha_min, friction off), both phases of the
-  // same density, started in rigid rotation u = omega x r: gravity and the centrifugal force are
-  // carried by the shared pressure p = rho (omega^2 r^2 / 2 - g y) for both phases, there is no
-  // strain, no slip at the wall and no drag, so rigid rotation is an exact steady solution.
-  Scene s;  // study defaults, 20 rpm, JJ wall with both parts
-  s.models.friction.model = "none";
-  s.gas.density_kgm3 = s.particles.density_kgm3;  // same density: one pressure balances both
-  s.numerics.nonlinear_tol = 1e-8;
-  const double omega = s.operation.omega(), R = s.drum.radius();
-  TwoFluidSolver sol(s, DrumMesh::build(R, 1e-2));
-  fill_uniform(sol, 0.3);
-  sol.set_rigid_rotation();
-  sol.refresh_closures();
-  double worst = 0;
-  for (int k = 0; k < 100; ++k) {
-    const double t0 = sol.time();
-    const StepReport r = sol.advance(1e-3);
-    ASSERT_TRUE(r.ok) << r.reason;
-    ASSERT_GT(sol.time(), t0) << "step " << k << " rejected";
-    worst = std::max(worst, max_deviation_from_rigid(sol, omega) / (omega * R));
-  }
-  const auto& a = sol.field().alpha_s;
-  std::printf("[rigid] 20 rpm, 161 cells, 100 steps of 1e-3 s: max |u - omega x r| / (omega R) = %.3e, "
-              "L2 %.3e; alpha_s in [%.6f, %.6f]\n",
-              worst, deviation_from_rigid(sol, omega) / (omega * R), a.minCoeff(), a.maxCoeff());
-  EXPECT_NEAR(a.minCoeff(), 0.3, 1e-3);
-  EXPECT_NEAR(a.maxCoeff(), 0.3, 1e-3);
-  // With the default first-order upwind convection the target 1e-3 of omega R is NOT met:
-  // 1.85e-2 after 0.1 s, a loss of tangential speed that grows linearly in time and halves with
-  // h (first-order convection error; RigidRotationSecondOrderConvection below meets the target).
-  // Regression guard at ~1.6x the measured level, not the target.
-  std::printf("[rigid] max deviation %.3e of omega R: %s the target 1e-3\n", worst, worst < 1e-3 ? "meets" : "MISSES");
-  EXPECT_LT(worst, 3e-2);
-}
-
 namespace {
 struct RigidRun {
   double max_dev = 0, l2_dev = 0;  ///< max over cells (both phases) and solids L2, / (omega R), after 0.1 s
+  double alpha_min = 0, alpha_max = 0;  ///< range of alpha_s at the end
 };
-/// The full drum of FullDrumStaysInRigidRotation on a grid of cell size h with the given momentum
-/// convection scheme and wall-slip treatment, 100 steps of 1e-3 s.
+/// Known answer: every cell at alpha_s = 0.3 (below alpha_min, friction off), both phases of the
+/// same density, started in rigid rotation u = omega x r: gravity and the centrifugal force are
+/// carried by the shared pressure p = rho (omega^2 r^2 / 2 - g y) for both phases, there is no
+/// strain, no slip at the wall and no drag, so rigid rotation is an exact steady solution.
+/// Study defaults otherwise (20 rpm, JJ wall with both parts), on a grid of cell size h with the
+/// given momentum convection scheme and wall-slip treatment, 100 steps of 1e-3 s.
 RigidRun rigid_rotation_run(double h, const std::string& scheme, bool wall_slip_extrapolation) {
   Scene s;
   s.models.friction.model = "none";
@@ -167,15 +136,37 @@ RigidRun rigid_rotation_run(double h, const std::string& scheme, bool wall_slip_
   sol.refresh_closures();
   RigidRun out;
   for (int k = 0; k < 100; ++k) {
+    const double t0 = sol.time();
     const StepReport r = sol.advance(1e-3);
     EXPECT_TRUE(r.ok) << r.reason;
-    if (!r.ok) return out;
+    EXPECT_GT(sol.time(), t0) << "step " << k << " rejected";
+    if (!r.ok || !(sol.time() > t0)) return out;
     out.max_dev = std::max(out.max_dev, max_deviation_from_rigid(sol, omega) / (omega * R));
   }
   out.l2_dev = deviation_from_rigid(sol, omega) / (omega * R);
+  out.alpha_min = sol.field().alpha_s.minCoeff();
+  out.alpha_max = sol.field().alpha_s.maxCoeff();
   return out;
 }
 }  // namespace
+
+TEST(SolverAnalytic, FullDrumStaysInRigidRotation) {
+  // The exact solution of rigid_rotation_run with the default scheme and wall treatment.
+  const Scene d;
+  const RigidRun run = rigid_rotation_run(1e-2, d.numerics.convection_scheme, d.numerics.wall_slip_extrapolation);
+  const double worst = run.max_dev;
+  std::printf("[rigid] 20 rpm, 161 cells, 100 steps of 1e-3 s: max |u - omega x r| / (omega R) = %.3e, "
+              "L2 %.3e; alpha_s in [%.6f, %.6f]\n",
+              worst, run.l2_dev, run.alpha_min, run.alpha_max);
+  EXPECT_NEAR(run.alpha_min, 0.3, 1e-3);
+  EXPECT_NEAR(run.alpha_max, 0.3, 1e-3);
+  // With the default first-order upwind convection the target 1e-3 of omega R is NOT met:
+  // 1.85e-2 after 0.1 s, a loss of tangential speed that grows linearly in time and halves with
+  // h (first-order convection error; RigidRotationSecondOrderConvection below meets the target).
+  // Regression guard at ~1.6x the measured level, not the target.
+  std::printf("[rigid] max deviation %.3e of omega R: %s the target 1e-3\n", worst, worst < 1e-3 ? "meets" : "MISSES");
+  EXPECT_LT(worst, 3e-2);
+}
 
 TEST(SolverAnalytic, RigidRotationSecondOrderConvection) {
   // The same exact solution with second-order (linear upwind, Barth-Jespersen limited) momentum
