@@ -597,8 +597,9 @@ void TwoFluidSolver::predict_momentum(bool solids, double dt, const FlowField& o
   // drag per unit volume (the viscous part of the diagonal is not known before assembly).
   std::vector<double> F, vf(mesh_.num_faces(), 0.0), Ap(n);
   face_forces(solids, F);
+  auto sink = [&](int c) { return sink_.empty() ? 0.0 : sink_[c]; };  // Brinkman penalisation
   for (int c = 0; c < n; ++c)
-    Ap[c] = rho * std::max(frac(c), reg.alpha_momentum_floor) / dt + cell_[c].K;
+    Ap[c] = rho * std::max(frac(c), reg.alpha_momentum_floor) / dt + cell_[c].K + sink(c);
   for (int fi = 0; fi < mesh_.num_faces(); ++fi) {
     const Face& fc = mesh_.face(fi);
     if (fc.neighbour < 0) continue;
@@ -623,9 +624,9 @@ void TwoFluidSolver::predict_momentum(bool solids, double dt, const FlowField& o
   for (int c = 0; c < n; ++c) {
     const double V = mesh_.area(c);
     const double m = rho * std::max(frac(c), reg.alpha_momentum_floor) * V / dt;
-    const double KV = cell_[c].K * V;
+    const double KV = cell_[c].K * V, SV = sink(c) * V;
     for (int d = 0; d < 2; ++d) {
-      add(2 * c + d, 2 * c + d, m + KV);
+      add(2 * c + d, 2 * c + d, m + KV + SV);
       b[2 * c + d] += m * (d == 0 ? ox[c] : oy[c]) + KV * (d == 0 ? vx[c] : vy[c]) + V * Ap[c] * R[c][d];
     }
   }
@@ -735,6 +736,23 @@ void TwoFluidSolver::predict_momentum(bool solids, double dt, const FlowField& o
       }
       if (wr.no_slip) b[2 * P + i] += cs * uw[i];
       else b[2 * P + i] += (wr.tau - wr.dtau_dslip * (slip0 + uw.dot(t) - wall_slip_offset(fc))) * A * t[i];
+    }
+    if (wr.no_slip) {
+      // The rest of the viscous traction of Eq. 7 at a no-slip wall, lagged as on the interior
+      // faces: the implicit term cs (u_w - u_P) carries mu (grad u) n; the transpose and bulk
+      // parts alpha [mu (grad u)^T n + (lambda - 2/3 mu) tr(grad u) n] come from the wall cell's
+      // gradient (whose wall-face value is the wall velocity). Without them a wall turning with
+      // the bed exerted mu omega on rigid rotation (the spin-up test's first-order 2 % offset).
+      // (The gas wall keeps the Laplacian form: mu_g omega ~ 2e-5 Pa against solids stresses of
+      // 1e2 Pa, and the drum results stay bit-identical.)
+      const double aP = std::max(f_.alpha_s[P], 0.0);
+      Eigen::Matrix2d G;
+      G.row(0) = gx[P].transpose();
+      G.row(1) = gy[P].transpose();
+      const Eigen::Vector2d lag =
+          aP * (cell_[P].mu * (G.transpose() * nrm) + (cell_[P].lam - 2.0 / 3.0 * cell_[P].mu) * G.trace() * nrm) * A;
+      b[2 * P] += lag.x();
+      b[2 * P + 1] += lag.y();
     }
   }
   const bool same_pattern = as.finish();

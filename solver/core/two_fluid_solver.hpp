@@ -35,6 +35,7 @@
 /// millisecond at the study's grid; SUNDIALS KINSOL serves the steady mode (issue 4).
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Sparse>
@@ -109,6 +110,10 @@ class TwoFluidSolver {
   double wall_speed() const { return scene_.operation.omega() * mesh_.radius(); }
   /// Strength beta of the stabilisation of the lagged stress parts (see predict_momentum).
   void set_stress_stabilisation(double beta) { num_stab_ = beta; }
+  /// Brinkman penalisation: an implicit momentum sink -beta_c u per unit volume in cell c for both
+  /// phases [kg m-3 s-1]; empty (the default) adds nothing. A large beta holds a region at rest, an
+  /// immersed body at rest such as the inner cylinder of the Couette verification test.
+  void set_momentum_sink(std::vector<double> beta) { sink_ = std::move(beta); }
 
  private:
   struct Cell {
@@ -147,6 +152,7 @@ class TwoFluidSolver {
   Scene scene_;
   DrumMesh mesh_;
   double num_stab_ = 0.0;  ///< numerics.stress_stabilisation (or steady_stress_stabilisation in the steady map)
+  std::vector<double> sink_;  ///< Brinkman penalisation per cell [kg m-3 s-1] (set_momentum_sink); empty: none
   FlowField f_;
   double time_ = 0.0;
   std::unique_ptr<FrictionalViscosity> friction_;

@@ -383,11 +383,132 @@ TEST(SolverAnalytic, ViscousSpinUpDecayRateConvergesWithTheGrid) {
   // The state it decays to must be rigid rotation (u_inf = omega x r exactly, the wall's motion).
   const double o0 = rows[0].offset, o1 = rows[1].offset, o2 = rows[2].offset;
   std::printf("  observed order of the offset from rigid rotation: %.3f, %.3f\n", std::log2(o0 / o1), std::log2(o1 / o2));
-  // Measured: first order (0.88, 0.95), 2.1 % of omega R on the finest grid. A first-order
-  // boundary/centre treatment would explain it; the rate itself converges at second order.
+  // Measured (2026-12-17): second order (1.88, 1.90), 4.6e-4 of omega R on the finest grid. Before
+  // the no-slip wall carried the transpose part of the viscous traction it was first order (0.88,
+  // 0.95) and 2.1 %: the Laplacian-form wall flux exerted mu omega on rigid rotation.
   EXPECT_LT(o1, o0);
-  EXPECT_GT(std::log2(o1 / o2), 0.8);
-  EXPECT_LT(o2, 0.03);
+  EXPECT_GT(std::log2(o1 / o2), 1.5);
+  EXPECT_LT(o2, 2e-3);
+}
+
+// ---------------------------------------------------------------------------------------------
+namespace {
+struct Couette {
+  int n_r = 0, n_theta = 0, cells = 0;
+  double r_in = 0;                ///< radius of the inner boundary (centroid radius of the last held ring) [m]
+  double l2 = 0, max = 0;         ///< error of u_theta in the gap, area-weighted L2 and max, / (omega R)
+  double radial = 0;              ///< largest |u_r| in the gap / (omega R) (exact: 0)
+  double last_change = 0;         ///< ||u_{k+1} - u_k|| / (omega R) at the last step (steadiness)
+  std::string failure;
+};
+
+/// Circular Couette flow in an annulus on the drum grid (physics notes, section 5): the rings
+/// with n_r / 2 or fewer rings from the centre, and the centre cell, are held at rest by a
+/// Brinkman penalisation (TwoFluidSolver::set_momentum_sink, beta 1e12 kg m-3 s-1: an immersed
+/// cylinder at rest), the outer no-slip wall turns at omega. The steady solution between them is
+/// u_theta = A r + B / r with u_theta(r_in) = 0 and u_theta(R) = omega R:
+///   A = omega R^2 / (R^2 - r_in^2), B = -A r_in^2,
+/// where r_in is the centroid radius of the outermost held ring (the penalised cells carry u = 0
+/// at their centres, where the discrete viscous flux into the gap starts). Same uniform-viscosity,
+/// linear set-up as the spin-up test; 150 steps of 0.05 / sigma_spin-up reach the steady state to
+/// ~1e-8 (the annulus' slowest mode decays ~2.7x faster than the full drum's).
+Couette couette(int n_r, int n_theta) {
+  Couette out;
+  out.n_r = n_r;
+  out.n_theta = n_theta;
+  Scene s;
+  s.particles.diameter_m = 0.01;
+  s.models.friction.model = "none";
+  s.wall.solids = "no_slip";
+  s.operation.rpm = 60.0 / (2 * kPi) * 1e-4;
+  const double theta = 0.02;
+  s.numerics.regularisation.theta_min_m2s2 = theta;
+  s.numerics.regularisation.theta_max_m2s2 = theta * (1 + 1e-6);
+  s.numerics.nonlinear_tol = 1e-10;
+  s.numerics.max_nonlinear_iterations = 50;
+  s.gas.density_kgm3 = s.particles.density_kgm3;
+  s.gas.viscosity_pas = 1e-12;
+  const double R = s.drum.radius(), omega = s.operation.omega();
+  TwoFluidSolver sol(s, grid(R, n_r, n_theta));
+  fill_uniform(sol, 0.3);
+  sol.refresh_closures();
+  const auto& m = sol.mesh();
+  out.cells = m.num_cells();
+  const int held = n_r / 2;
+  std::vector<double> beta(m.num_cells(), 0.0);
+  double r_sum = 0;
+  int r_count = 0;
+  for (int c = 0; c < m.num_cells(); ++c) {
+    if (m.ring_of(c) > held) continue;
+    beta[c] = 1e12;
+    if (m.ring_of(c) == held) {
+      r_sum += m.centroid(c).norm();
+      ++r_count;
+    }
+  }
+  sol.set_momentum_sink(beta);
+  out.r_in = r_sum / r_count;
+  const double nu = sol.field().mu_s.mean() / s.particles.density_kgm3;
+  const double sigma = nu * 3.8317059702075 * 3.8317059702075 / (R * R);
+  const double dt = 0.05 / sigma;
+  Eigen::VectorXd px = sol.field().us_x, py = sol.field().us_y;
+  for (int k = 0; k < 150; ++k) {
+    const double t0 = sol.time();
+    const StepReport r = sol.advance(dt);
+    if (!r.ok || !(sol.time() > t0)) {
+      out.failure = "step " + std::to_string(k) + ": " + (r.ok ? "rejected (change " + std::to_string(r.change) + ")" : r.reason);
+      return out;
+    }
+    const auto& f = sol.field();
+    out.last_change = std::sqrt((f.us_x - px).squaredNorm() + (f.us_y - py).squaredNorm()) / (omega * R);
+    px = f.us_x;
+    py = f.us_y;
+  }
+  const double A = omega * R * R / (R * R - out.r_in * out.r_in), B = -A * out.r_in * out.r_in;
+  const auto& f = sol.field();
+  double sum = 0, area = 0;
+  for (int c = 0; c < m.num_cells(); ++c) {
+    if (m.ring_of(c) <= held) continue;
+    const Eigen::Vector2d x = m.centroid(c);
+    const double r = x.norm(), ut = (-f.us_x[c] * x.y() + f.us_y[c] * x.x()) / r,
+                 ur = (f.us_x[c] * x.x() + f.us_y[c] * x.y()) / r;
+    const double e = std::abs(ut - (A * r + B / r)) / (omega * R);
+    sum += m.area(c) * e * e;
+    area += m.area(c);
+    out.max = std::max(out.max, e);
+    out.radial = std::max(out.radial, std::abs(ur) / (omega * R));
+  }
+  out.l2 = std::sqrt(sum / area);
+  return out;
+}
+}  // namespace
+
+TEST(SolverAnalytic, CircularCouetteFlowInAnAnnulusWithItsOrder) {
+  std::vector<Couette> rows;
+  for (auto [nr, nt] : {std::pair{6, 24}, std::pair{12, 48}, std::pair{24, 96}}) {
+    rows.push_back(couette(nr, nt));
+    if (!rows.back().failure.empty()) break;
+  }
+  std::printf("[couette] u_theta = A r + B / r between a held core and the wall turning at omega\n"
+              "  n_r n_theta cells  r_in/R   L2 error    max error   max |u_r|   last change (all / (omega R))\n");
+  for (const auto& r : rows) {
+    if (!r.failure.empty())
+      std::printf("  %3d %5d %6d  failed: %s\n", r.n_r, r.n_theta, r.cells, r.failure.c_str());
+    else
+      std::printf("  %3d %5d %6d  %.4f  %10.3e  %10.3e  %10.3e  %10.3e\n", r.n_r, r.n_theta, r.cells, r.r_in / 0.05,
+                  r.l2, r.max, r.radial, r.last_change);
+  }
+  ASSERT_EQ(rows.size(), 3u) << rows.back().failure;
+  ASSERT_TRUE(rows.back().failure.empty()) << rows.back().failure;
+  const double p1 = std::log2(rows[0].l2 / rows[1].l2), p2 = std::log2(rows[1].l2 / rows[2].l2);
+  std::printf("  observed order of the L2 error: %.3f (coarse->medium), %.3f (medium->fine)\n", p1, p2);
+  for (const auto& r : rows) EXPECT_LT(r.last_change, 1e-6) << "not steady on n_r = " << r.n_r;
+  // Measured (2026-12-17): L2 1.28e-2 / 2.36e-3 / 4.96e-4, order 2.44 and 2.25 (max error 8.5e-4 on
+  // the finest grid); the radial velocity stays below 5e-8 of omega R.
+  EXPECT_GT(p1, 1.5);
+  EXPECT_GT(p2, 1.5);
+  EXPECT_LT(rows[2].l2, 1e-3);
+  for (const auto& r : rows) EXPECT_LT(r.radial, 1e-6);
 }
 
 // ---------------------------------------------------------------------------------------------
