@@ -36,6 +36,8 @@ struct TwinCase {
   int max_evaluations = 60;
   double fd_step = 0.05;
   double initial_step = 0.1;
+  double function_tolerance = 1e-4;   ///< Ceres function_tolerance / NLopt ftol_rel
+  double parameter_tolerance = 1e-3;  ///< Ceres parameter_tolerance / NLopt xtol_rel
 };
 
 inline std::unique_ptr<ForwardModel> twin_model() {
@@ -97,8 +99,8 @@ inline inverse::FitSpec twin_spec(const TwinCase& tc, const std::string& optimiz
   s.optimizer.max_evaluations = tc.max_evaluations;
   s.optimizer.fd_step = tc.fd_step;
   s.optimizer.initial_step = tc.initial_step;
-  s.optimizer.function_tolerance = 1e-4;
-  s.optimizer.parameter_tolerance = 1e-3;
+  s.optimizer.function_tolerance = tc.function_tolerance;
+  s.optimizer.parameter_tolerance = tc.parameter_tolerance;
   s.fidelity = twin_fidelity(tc);
   s.warm_starts = false;  // outputs independent of the order of evaluation
   s.threads = 1;
@@ -120,9 +122,11 @@ inline void expect_twin_recovered(const TwinCase& tc, const std::string& optimiz
     EXPECT_LT(rel, q.rel_tol) << optimizer << ": " << q.key << " = " << r.x[i] << ", truth " << q.truth
                             << ", start " << q.start << " (" << r.status << ", " << r.points
                             << " points, misfit " << r.misfit << " from " << r.initial_misfit << ")";
+    const double sd = r.ident.ok && i < static_cast<size_t>(r.ident.std.size()) ? r.ident.std[i] : NAN;
     std::cout << "[twin] " << optimizer << " " << q.key << " = " << r.x[i] << " (truth " << q.truth
-              << ", rel. error " << rel << "), " << r.points << " points, " << r.case_solves
-              << " solves, " << r.wall_time_s << " s, misfit " << r.misfit << "\n";
+              << ", rel. error " << rel << ", 1-sigma from the targets' sigmas " << sd / q.truth << " relative), "
+              << r.points << " points, " << r.case_solves << " solves, " << r.wall_time_s << " s, misfit "
+              << r.misfit << " (" << r.status << ")\n";
   }
 }
 
