@@ -35,7 +35,12 @@ Point estimate(const std::vector<double>& f_a, const std::vector<double>& f_b,
     double first = 0, total = 0;
     for (long j : rows) {
       const double d = f_ab[i][j] - f_a[j];
-      first += f_b[j] * d;        // Saltelli 2010, Table 2 (b)
+      // Saltelli 2010, Table 2 (b), on the centred output f_B - mean (as SALib standardises Y
+      // first): the expectation is unchanged (E[f_AB_i - f_A] = 0), but an uncentred f_B adds
+      // mean^2 Var(f_AB_i - f_A) / N to the estimator's variance, i.e. about 2 mean^2 / (N V) in
+      // S1: +-1.3 for an angle of repose of 32 +- 4 deg at N = 64 (the drum study's S1 intervals
+      // spanned +-2 before).
+      first += (f_b[j] - mean) * d;
       total += d * d;             // Jansen 1999, Table 2 (f)
     }
     p.s1[i] = p.variance > 0 ? first / n / p.variance : NAN;

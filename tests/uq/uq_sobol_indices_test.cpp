@@ -1,10 +1,14 @@
 // Sobol indices against the closed forms of the Ishigami and Sobol G functions.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
+#include <random>
+#include <vector>
 #include <string>
 
 #include "benchmark_models.hpp"
+#include "estimators.hpp"
 #include "uq_test_util.hpp"
 
 using namespace drumcal::uq;
@@ -182,5 +186,49 @@ TEST(UqSobol, ShippedIshigamiExample) {
   for (int i = 0; i < 3; ++i) {
     EXPECT_NEAR(idx["x" + std::to_string(i + 1)]["S1"].get<double>(), ref.s1[i], 0.03);
     EXPECT_NEAR(idx["x" + std::to_string(i + 1)]["ST"].get<double>(), ref.st[i], 0.03);
+  }
+}
+
+TEST(UqSobol, IndicesAndIntervalsDoNotDependOnTheOutputsMean) {
+  // Known answer: Sobol indices are invariant under f -> f + c. With an uncentred Saltelli-2010
+  // S1 the bootstrap intervals grew with c (variance ~ 2 c^2 / (N V)); the estimator centres f_B.
+  // Ishigami on a plain Monte Carlo design of N = 64 rows, c = 0 and c = 1000 (mean / sd ~ 270).
+  const int n = 64, k = 3;
+  std::mt19937_64 rng(7);
+  const double pi = std::acos(-1.0);
+  std::uniform_real_distribution<double> u(-pi, pi);
+  auto ishigami = [](double x1, double x2, double x3) {
+    return std::sin(x1) + 7.0 * std::sin(x2) * std::sin(x2) + 0.1 * std::pow(x3, 4) * std::sin(x1);
+  };
+  std::vector<std::array<double, 3>> A(n), B(n);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < k; ++i) {
+      A[j][i] = u(rng);
+      B[j][i] = u(rng);
+    }
+  auto estimate = [&](double c) {
+    std::vector<double> fa(n), fb(n);
+    std::vector<std::vector<double>> fab(k, std::vector<double>(n));
+    for (int j = 0; j < n; ++j) {
+      fa[j] = ishigami(A[j][0], A[j][1], A[j][2]) + c;
+      fb[j] = ishigami(B[j][0], B[j][1], B[j][2]) + c;
+      for (int i = 0; i < k; ++i) {
+        auto x = A[j];
+        x[i] = B[j][i];
+        fab[i][j] = ishigami(x[0], x[1], x[2]) + c;
+      }
+    }
+    return drumcal::uq::sobol_indices(fa, fb, fab, 200, 11);
+  };
+  const auto e0 = estimate(0.0), e1 = estimate(1000.0);
+  for (int i = 0; i < k; ++i) {
+    SCOPED_TRACE("x" + std::to_string(i + 1));
+    // equal up to the round-off of values near 1000 (relative 1e-13 of c^2 / V ~ 1e5)
+    EXPECT_NEAR(e1.indices[i].s1, e0.indices[i].s1, 1e-6);
+    EXPECT_NEAR(e1.indices[i].s1_lo, e0.indices[i].s1_lo, 1e-6);
+    EXPECT_NEAR(e1.indices[i].s1_hi, e0.indices[i].s1_hi, 1e-6);
+    EXPECT_NEAR(e1.indices[i].st, e0.indices[i].st, 1e-6);
+    // and the interval is that of a 64-row estimate, not one widened by the mean
+    EXPECT_LT(e1.indices[i].s1_hi - e1.indices[i].s1_lo, 1.5);
   }
 }
