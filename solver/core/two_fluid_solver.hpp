@@ -34,6 +34,7 @@
 /// systems are small (2n and n unknowns) and a direct factorisation costs well under a
 /// millisecond at the study's grid; SUNDIALS KINSOL serves the steady mode (issue 4).
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <utility>
 #include <vector>
@@ -113,7 +114,12 @@ class TwoFluidSolver {
   /// Brinkman penalisation: an implicit momentum sink -beta_c u per unit volume in cell c for both
   /// phases [kg m-3 s-1]; empty (the default) adds nothing. A large beta holds a region at rest, an
   /// immersed body at rest such as the inner cylinder of the Couette verification test.
-  void set_momentum_sink(std::vector<double> beta) { sink_ = std::move(beta); }
+  void set_momentum_sink(std::vector<double> beta) {
+    if (!beta.empty() && beta.size() != static_cast<size_t>(mesh_.num_cells()))
+      throw std::invalid_argument("set_momentum_sink: " + std::to_string(beta.size()) + " values for " +
+                                  std::to_string(mesh_.num_cells()) + " cells");
+    sink_ = std::move(beta);
+  }
 
  private:
   struct Cell {
