@@ -270,6 +270,25 @@ struct SpinUp {
   int step_failed = -1;
 };
 
+/// The uniform, known-viscosity, linear set-up of the spin-up and Couette tests (see spin_up):
+/// alpha_s = 0.3 is set by the caller; friction none, no-slip wall, omega = 1e-4 rad/s, Theta
+/// pinned at 0.02 m2/s2, equal densities, gas viscosity 1e-12 Pa s.
+Scene linear_viscous_scene() {
+  Scene s;
+  s.particles.diameter_m = 0.01;  // nu_s ~ 2e-3 m2/s: decay time R^2 / (nu j11^2) ~ 0.09 s
+  s.models.friction.model = "none";
+  s.wall.solids = "no_slip";
+  s.operation.rpm = 60.0 / (2 * kPi) * 1e-4;
+  const double theta = 0.02;
+  s.numerics.regularisation.theta_min_m2s2 = theta;
+  s.numerics.regularisation.theta_max_m2s2 = theta * (1 + 1e-6);
+  s.numerics.nonlinear_tol = 1e-10;  // |du| < 1e-12 m/s (1e-12 gives the same rates to 4 digits)
+  s.numerics.max_nonlinear_iterations = 50;
+  s.gas.density_kgm3 = s.particles.density_kgm3;
+  s.gas.viscosity_pas = 1e-12;
+  return s;
+}
+
 /// Viscous spin-up in the full drum (the classical impulsively started cylinder, e.g. Greenspan,
 /// The Theory of Rotating Fluids, 1968): solids at rest, no-slip wall turning at omega from t = 0.
 /// The deviation from rigid rotation is sum_n c_n J1(j1n r / R) exp(-nu j1n^2 t / R^2), so at late
@@ -290,18 +309,7 @@ SpinUp spin_up(int n_r, int n_theta) {
   SpinUp out;
   out.n_r = n_r;
   out.n_theta = n_theta;
-  Scene s;
-  s.particles.diameter_m = 0.01;  // nu_s ~ 2e-3 m2/s: decay time R^2 / (nu j11^2) ~ 0.09 s
-  s.models.friction.model = "none";
-  s.wall.solids = "no_slip";
-  s.operation.rpm = 60.0 / (2 * kPi) * 1e-4;
-  const double theta = 0.02;
-  s.numerics.regularisation.theta_min_m2s2 = theta;
-  s.numerics.regularisation.theta_max_m2s2 = theta * (1 + 1e-6);
-  s.numerics.nonlinear_tol = 1e-10;  // |du| < 1e-12 m/s (1e-12 gives the same rates to 4 digits)
-  s.numerics.max_nonlinear_iterations = 50;
-  s.gas.density_kgm3 = s.particles.density_kgm3;
-  s.gas.viscosity_pas = 1e-12;
+  const Scene s = linear_viscous_scene();
   const double R = s.drum.radius(), omega = s.operation.omega();
   TwoFluidSolver sol(s, grid(R, n_r, n_theta));
   fill_uniform(sol, 0.3);
@@ -416,18 +424,7 @@ Couette couette(int n_r, int n_theta) {
   Couette out;
   out.n_r = n_r;
   out.n_theta = n_theta;
-  Scene s;
-  s.particles.diameter_m = 0.01;
-  s.models.friction.model = "none";
-  s.wall.solids = "no_slip";
-  s.operation.rpm = 60.0 / (2 * kPi) * 1e-4;
-  const double theta = 0.02;
-  s.numerics.regularisation.theta_min_m2s2 = theta;
-  s.numerics.regularisation.theta_max_m2s2 = theta * (1 + 1e-6);
-  s.numerics.nonlinear_tol = 1e-10;
-  s.numerics.max_nonlinear_iterations = 50;
-  s.gas.density_kgm3 = s.particles.density_kgm3;
-  s.gas.viscosity_pas = 1e-12;
+  const Scene s = linear_viscous_scene();
   const double R = s.drum.radius(), omega = s.operation.omega();
   TwoFluidSolver sol(s, grid(R, n_r, n_theta));
   fill_uniform(sol, 0.3);
