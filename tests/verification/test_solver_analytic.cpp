@@ -289,6 +289,23 @@ Scene linear_viscous_scene() {
   return s;
 }
 
+/// linear_viscous_scene() on grid(R, n_r, n_theta), every cell at alpha_s = 0.3, closures
+/// refreshed; nu_s = mu_s / rho_s read from them, and the full drum's slowest viscous decay rate
+/// sigma = nu j11^2 / R^2 (j11 = 3.8317, the first zero of J1).
+struct LinearViscousDrum {
+  Scene scene;
+  TwoFluidSolver sol;
+  double nu = 0, sigma = 0;
+  LinearViscousDrum(int n_r, int n_theta)
+      : scene(linear_viscous_scene()), sol(scene, grid(scene.drum.radius(), n_r, n_theta)) {
+    fill_uniform(sol, 0.3);
+    sol.refresh_closures();
+    const double R = scene.drum.radius(), j11 = 3.8317059702075;
+    nu = sol.field().mu_s.mean() / scene.particles.density_kgm3;
+    sigma = nu * j11 * j11 / (R * R);
+  }
+};
+
 /// Viscous spin-up in the full drum (the classical impulsively started cylinder, e.g. Greenspan,
 /// The Theory of Rotating Fluids, 1968): solids at rest, no-slip wall turning at omega from t = 0.
 /// The deviation from rigid rotation is sum_n c_n J1(j1n r / R) exp(-nu j1n^2 t / R^2), so at late
@@ -309,17 +326,14 @@ SpinUp spin_up(int n_r, int n_theta) {
   SpinUp out;
   out.n_r = n_r;
   out.n_theta = n_theta;
-  const Scene s = linear_viscous_scene();
-  const double R = s.drum.radius(), omega = s.operation.omega();
-  TwoFluidSolver sol(s, grid(R, n_r, n_theta));
-  fill_uniform(sol, 0.3);
-  sol.refresh_closures();
+  LinearViscousDrum drum(n_r, n_theta);
+  TwoFluidSolver& sol = drum.sol;
+  const double R = drum.scene.drum.radius(), omega = drum.scene.operation.omega();
   out.cells = sol.mesh().num_cells();
   const auto& mu = sol.field().mu_s;
-  out.nu = mu.mean() / s.particles.density_kgm3;
+  out.nu = drum.nu;
   out.mu_spread = (mu.maxCoeff() - mu.minCoeff()) / mu.mean();
-  const double j11 = 3.8317059702075;
-  out.exact = out.nu * j11 * j11 / (R * R);
+  out.exact = drum.sigma;
   // Large steps: backward Euler's factor is corrected exactly, so dt does not enter the rate.
   // (0.25 / sigma makes the outer iterations diverge in the first step at n_r = 10, and 0.1 / sigma
   // needs more outer iterations per step than it saves steps)
@@ -424,11 +438,9 @@ Couette couette(int n_r, int n_theta) {
   Couette out;
   out.n_r = n_r;
   out.n_theta = n_theta;
-  const Scene s = linear_viscous_scene();
-  const double R = s.drum.radius(), omega = s.operation.omega();
-  TwoFluidSolver sol(s, grid(R, n_r, n_theta));
-  fill_uniform(sol, 0.3);
-  sol.refresh_closures();
+  LinearViscousDrum drum(n_r, n_theta);
+  TwoFluidSolver& sol = drum.sol;
+  const double R = drum.scene.drum.radius(), omega = drum.scene.operation.omega();
   const auto& m = sol.mesh();
   out.cells = m.num_cells();
   const int held = n_r / 2;
@@ -445,9 +457,7 @@ Couette couette(int n_r, int n_theta) {
   }
   sol.set_momentum_sink(beta);
   out.r_in = r_sum / r_count;
-  const double nu = sol.field().mu_s.mean() / s.particles.density_kgm3;
-  const double sigma = nu * 3.8317059702075 * 3.8317059702075 / (R * R);
-  const double dt = 0.05 / sigma;
+  const double dt = 0.05 / drum.sigma;  // the spin-up test's step
   Eigen::VectorXd px = sol.field().us_x, py = sol.field().us_y;
   for (int k = 0; k < 150; ++k) {
     const double t0 = sol.time();
