@@ -90,13 +90,17 @@ void validate_parameters(const inv::FitSpec& spec, const ForwardModel& model) {
 /// Drum: the fidelity's overrides are scene keys with valid values on top of the base scene and
 /// [model].overrides, checked now rather than in the first forward run.
 void validate_drum_fidelity(const inv::FitSpec& spec) {
-  if (spec.model != "drum" || spec.fidelity.overrides.empty()) return;
+  if (spec.model != "drum" || (spec.fidelity.overrides.empty() && spec.fidelity.cold_overrides.empty()))
+    return;
   std::vector<std::string> sets;
   for (const auto& [k, v] : spec.model_overrides) sets.push_back(k + "=" + v);
   Scene scene = load_scene(spec.base_scene, sets);
   const std::string source = spec.file + ": [fidelity] overrides";
   for (const auto& [k, v] : spec.fidelity.overrides) apply_override(scene, k, v, source);
   validate_scene(scene, source);
+  const std::string cold_source = spec.file + ": [fidelity] cold_overrides";
+  for (const auto& [k, v] : spec.fidelity.cold_overrides) apply_override(scene, k, v, cold_source);
+  validate_scene(scene, cold_source);
 }
 
 /// ensure_writable_directory with the option named in the message (an InputError: exit 2).
@@ -122,6 +126,10 @@ void print_header(const inv::FitSpec& spec, const inv::Targets& targets, const F
     std::cout << " " << p.key << (p.per_speed ? "(per speed)" : "(shared)");
   std::cout << "\n  fidelity  " << spec.fidelity.name;
   for (const auto& [k, v] : spec.fidelity.overrides) std::cout << " " << k << "=" << v;
+  if (!spec.fidelity.cold_overrides.empty()) {
+    std::cout << "; cold starts:";
+    for (const auto& [k, v] : spec.fidelity.cold_overrides) std::cout << " " << k << "=" << v;
+  }
   std::cout << "\n  threads   " << spec.threads << ";  max evaluations "
             << spec.optimizer.max_evaluations << std::endl;
 }

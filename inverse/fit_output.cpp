@@ -260,7 +260,10 @@ std::string fit_json_text(const FitResult& r, const FitSpec& spec, const Targets
   j["targets"] = {{"file", targets.file}, {"speeds", spec.speeds}, {"provenance", prov}};
   json fo = json::array();
   for (const auto& [k, v] : spec.fidelity.overrides) fo.push_back(k + "=" + v);
-  j["fidelity"] = {{"name", spec.fidelity.name}, {"overrides", fo}, {"warm_starts", spec.warm_starts}};
+  std::vector<std::string> fc;
+  for (const auto& [k, v] : spec.fidelity.cold_overrides) fc.push_back(k + "=" + v);
+  j["fidelity"] = {{"name", spec.fidelity.name}, {"overrides", fo}, {"cold_overrides", fc},
+                   {"warm_starts", spec.warm_starts}};
   json mo = json::array();
   for (const auto& [k, v] : spec.model_overrides) mo.push_back(k + "=" + v);
   j["model_overrides"] = mo;

@@ -348,9 +348,11 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
 
   // [fidelity]
   if (const toml::table* f = optional_table(root, "fidelity", file)) {
-    check_keys(*f, {"name", "overrides", "warm_starts"}, file, "fidelity.");
+    check_keys(*f, {"name", "overrides", "cold_overrides", "warm_starts"}, file, "fidelity.");
     if (auto n = f->get("name")) s.fidelity.name = string(n, file, "fidelity.name");
     if (auto n = f->get("overrides")) s.fidelity.overrides = override_list(n, file, "fidelity.overrides");
+    if (auto n = f->get("cold_overrides"))
+      s.fidelity.cold_overrides = override_list(n, file, "fidelity.cold_overrides");
     if (auto n = f->get("warm_starts")) {
       auto v = n->value_exact<bool>();  // value<bool>() would read 0 and 1 as false and true
       if (!v) throw_input_error(file, line_of(n), "fidelity.warm_starts", "must be true or false");

@@ -31,6 +31,8 @@
 ///     [fidelity]
 ///     name = "default"
 ///     overrides = ["numerics.cell_size_m=0.01", "numerics.mode=steady"]
+///     cold_overrides = ["numerics.revolutions=4"]  # on top of overrides, only for a case that
+///                                            # starts cold (no earlier solution to warm-start from)
 ///     warm_starts = true                     # false: every case starts cold (reproducible
 ///                                            # outputs independent of the evaluation order)
 ///

@@ -35,6 +35,11 @@ class DrumModel final : public ForwardModel {
     if (c.warm_start && c.warm_start->cell_size_m == s.numerics.cell_size_m &&
         c.warm_start->radius_m == s.drum.radius())
       ro.initial = &c.warm_start->field;
+    if (!ro.initial) {
+      for (const auto& [k, v] : f.cold_overrides)
+        apply_override(s, k, v, "fidelity '" + f.name + "' (cold start)");
+      if (!f.cold_overrides.empty()) validate_scene(s, "forward model (cold start)");
+    }
     const RunResult r = run_transient(s, ro);
     out.ok = r.ok && r.diagnostics.surface.ok;
     out.mode = r.mode;

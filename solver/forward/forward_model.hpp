@@ -31,9 +31,13 @@ struct ProfileSample {
 
 /// A named level of cost and accuracy: a set of scene overrides ("numerics.cell_size_m" = "0.01",
 /// "numerics.mode" = "steady", ...). An empty fidelity uses the base scene as it is.
+/// `cold_overrides` apply on top of `overrides` only to a case that starts cold (no usable warm
+/// start): e.g. a longer spin-up from the initial bed ("numerics.revolutions" = "4") where a
+/// warm-started case, which starts from a settled neighbour, runs a shorter fixed length.
 struct Fidelity {
   std::string name = "default";
   std::vector<std::pair<std::string, std::string>> overrides;
+  std::vector<std::pair<std::string, std::string>> cold_overrides;
 };
 
 struct Case {

@@ -45,7 +45,7 @@ inline std::unique_ptr<ForwardModel> twin_model() {
                          {{"wall.collisional", "true"}, {"wall.frictional", "true"}});
 }
 
-inline Fidelity twin_fidelity(const TwinCase& tc) { return Fidelity{"twin test", tc.fidelity}; }
+inline Fidelity twin_fidelity(const TwinCase& tc) { return Fidelity{"twin test", tc.fidelity, {}}; }
 
 inline ParameterPoint truth_point(const TwinCase& tc) {
   ParameterPoint p;

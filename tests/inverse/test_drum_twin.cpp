@@ -44,6 +44,45 @@ start = 0.1
   }
 }
 
+TEST(InverseDrumTwin, FidelityColdOverridesAreReadAndApplyOnlyToColdCases) {
+  const std::string spec = R"(
+[model]
+name = "drum_surrogate"
+[targets]
+file = "t.toml"
+speeds = [20]
+[[parameter]]
+key = "wall.specularity"
+bounds = [0.001, 1.0]
+start = 0.1
+[fidelity]
+overrides = ["numerics.revolutions=0.25"]
+cold_overrides = ["numerics.revolutions=0.5"]
+)";
+  const auto fs = inverse::parse_fit_spec(spec, "f.toml", ".");
+  ASSERT_EQ(fs.fidelity.cold_overrides.size(), 1u);
+  EXPECT_EQ(fs.fidelity.cold_overrides[0].first, "numerics.revolutions");
+  EXPECT_EQ(fs.fidelity.cold_overrides[0].second, "0.5");
+
+  // The drum: a cold case runs the cold length (0.5 rev at 65 rpm and dt 1e-3 s: 462 steps), a
+  // case warm-started from it the shorter common length (0.25 rev: 231 steps).
+  const auto model = twin_model();
+  Fidelity f{"cold test",
+             {{"numerics.cell_size_m", "0.01"}, {"numerics.auto_steady", "false"},
+              {"numerics.revolutions", "0.25"}, {"numerics.average_revolutions", "0.125"}},
+             {{"numerics.revolutions", "0.5"}}};
+  Case c;
+  c.rpm = 65.0;
+  c.parameters = {{"wall.friction_angle_deg", 35.0}};
+  const CaseResult cold = model->evaluate_case(c, f);
+  ASSERT_TRUE(cold.ok) << cold.reason;
+  c.warm_start = cold.state;
+  const CaseResult warm = model->evaluate_case(c, f);
+  ASSERT_TRUE(warm.ok) << warm.reason;
+  EXPECT_NEAR(static_cast<double>(cold.steps), 462.0, 2.0);
+  EXPECT_NEAR(static_cast<double>(warm.steps), 231.0, 2.0);
+}
+
 TEST(InverseDrumTwin, TargetsAreBitIdenticalAtTheTruthWithColdStarts) {
   const TwinCase tc = one_parameter_case();
   const auto model = twin_model();
