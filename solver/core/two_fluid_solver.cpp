@@ -538,6 +538,26 @@ std::string TwoFluidSolver::check_field(const FlowField& f) const {
   return "";
 }
 
+void massless_solids_follow_neighbours(const DrumMesh& mesh, double floor, FlowField& f) {
+  const FlowField in = f;
+  for (int c = 0; c < mesh.num_cells(); ++c) {
+    if (in.alpha_s[c] >= floor) continue;
+    double sx = 0.0, sy = 0.0;
+    int m = 0;
+    for (int fi : mesh.cell_faces(c)) {
+      const Face& fc = mesh.face(fi);
+      if (fc.neighbour < 0) continue;
+      const int N = fc.owner == c ? fc.neighbour : fc.owner;
+      if (in.alpha_s[N] < floor) continue;
+      sx += in.us_x[N];
+      sy += in.us_y[N];
+      ++m;
+    }
+    f.us_x[c] = m > 0 ? sx / m : in.ug_x[c];
+    f.us_y[c] = m > 0 ? sy / m : in.ug_y[c];
+  }
+}
+
 std::vector<Eigen::Vector2d> TwoFluidSolver::reconstruct(const std::vector<double>& v) const {
   // fvc::reconstruct: u_P = (sum_f n n^T A_f)^-1 sum_f n A_f v_f over all faces of the cell (the
   // owner-to-neighbour normal and value flip together for the neighbour, so n v is the same).
@@ -1037,6 +1057,8 @@ StepReport TwoFluidSolver::advance(double dt) {
         f_.ug_x[c] = HbyA_g[c].x() + Rg[c].x();
         f_.ug_y[c] = HbyA_g[c].y() + Rg[c].y();
       }
+      if (num.regularisation.massless_solids_follow_neighbours)
+        drumcal::massless_solids_follow_neighbours(mesh_, num.regularisation.alpha_momentum_floor, f_);
     }
     const double omega = num.relaxation;
     if (it > 1 && omega < 1.0) {

@@ -62,6 +62,12 @@ struct StepReport {
   bool converged = false;
 };
 
+/// numerics.regularisation.massless_solids_follow_neighbours: every cell with alpha_s below
+/// `floor` takes the mean solids velocity of its face neighbours at or above it, or the gas
+/// velocity when none is (MFiX's dilute cells, source_u_s.f). Neighbours are read before any
+/// cell is changed, so the result does not depend on the cell order. Cells with mass are untouched.
+void massless_solids_follow_neighbours(const DrumMesh& mesh, double floor, FlowField& f);
+
 /// Time spent per phase [s], accumulated over the run (for the benchmark).
 struct PhaseTimes {
   double closures = 0, assembly = 0, factorisation = 0, solve = 0, theta = 0;

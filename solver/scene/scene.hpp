@@ -102,6 +102,13 @@ struct RegularisationSpec {
   double theta_min_m2s2 = 1e-8;    ///< floor on the granular temperature [m2 s-2]
   double slip_smoothing_ms = 1e-3; ///< Coulomb slip smoothing U/sqrt(U^2+u_eps^2) [m/s]
   double alpha_momentum_floor = 1e-4;  ///< alpha_s used in solids inertia/division where alpha_s below it
+  /// Massless solids (alpha_s below alpha_momentum_floor) take the mean solids velocity of their
+  /// neighbours with mass, or the gas velocity when they have none, as MFiX does in its dilute
+  /// cells (source_u_s.f, EP_s <= DIL_EP_S). false (the default before 2026-12-17): they keep
+  /// their own momentum balance, in which they free-fall with a stale velocity (they carry no
+  /// flux; 50 m/s after 4 revolutions at 20 rpm) until solids reach them, and a cell whose alpha_s
+  /// then crosses the floor fails the speed bound.
+  bool massless_solids_follow_neighbours = true;
   /// Plastic packing pressure added to the granular pressure (ktgf::plastic_pressure):
   /// P_pl ((alpha - alpha_pl) / (alpha_max - alpha_pl))^n above alpha_pl; 0 switches it off.
   /// Algebraic Theta: alpha_s below which Theta = Theta_min (freeboard) [-]

@@ -291,6 +291,11 @@ std::vector<KeyInfo> build_keys() {
   k.push_back(float_key("numerics.regularisation.alpha_momentum_floor",
                         DRUMCAL_MEMBER(numerics.regularisation.alpha_momentum_floor), "-", open01,
                         "alpha_s used in solids inertia and divisions where alpha_s is below it"));
+  k.push_back(bool_key("numerics.regularisation.massless_solids_follow_neighbours",
+                       DRUMCAL_MEMBER(numerics.regularisation.massless_solids_follow_neighbours),
+                       "solids below alpha_momentum_floor take their massive neighbours' mean "
+                       "velocity (else the gas's), as MFiX's dilute cells; false: their own "
+                       "balance (free fall with a stale velocity)"));
   k.push_back(float_key("numerics.regularisation.theta_dilute_alpha",
                         DRUMCAL_MEMBER(numerics.regularisation.theta_dilute_alpha), "-", open01,
                         "algebraic Theta: below this alpha_s (the freeboard) Theta = Theta_min; "

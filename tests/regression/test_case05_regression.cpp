@@ -45,6 +45,9 @@ TEST(Case05Regression, CoarseShortRunAt20RpmMatchesTheBaseline) {
   // (the Johnson-Jackson slip at the wall face instead of the wall cell's centre), commit after
   // 14ee00e: angle_of_repose_deg 10.519, active_layer_thickness_m 0.01478 (500 steps, 1500 outer
   // iterations, no rejected step); with the old wall treatment the same build gives 7.3735 deg.
+  // Re-recorded 2026-12-17 (session 6) when numerics.regularisation.massless_solids_follow_neighbours
+  // became the default: 10.5244 deg, 0.01525 m (500 steps, 1500 outer iterations, max |u_s|
+  // 0.743 m/s); within the tolerances of the values before, which are kept.
   // Tolerances: 0.75 deg and 3 mm (0.3 of a 10 mm cell) -- well above round-off, below what a
   // model or discretisation change moves at this grid (the two solver versions above differ by
   // 1 deg and 11 mm). This run is 1/6 revolution into the start-up from a flat bed, so the values
