@@ -215,4 +215,10 @@ TEST(InverseInputs, BundledStudyFitSpecsParse) {
   const FitSpec c05 = load_fit_spec(kRoot + "/experiments/fits/case05.toml");
   EXPECT_EQ(c05.model, "drum");
   EXPECT_NE(c05.base_scene.find("experiments/study/case05.toml"), std::string::npos);
+  // The drum fits' fidelity: a fixed 1.5 revolutions warm, 4 revolutions from a cold start.
+  for (const char* c : {"case05", "case06", "case07"}) {
+    const FitSpec s = load_fit_spec(kRoot + "/experiments/fits/" + c + ".toml");
+    ASSERT_EQ(s.fidelity.cold_overrides.size(), 1u) << c;
+    EXPECT_EQ(s.fidelity.cold_overrides[0].first, "numerics.revolutions") << c;
+  }
 }

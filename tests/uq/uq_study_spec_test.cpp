@@ -204,7 +204,7 @@ TEST(UqStudySpec, ShippedExamplesParse) {
   EXPECT_TRUE(fs::exists(a.base_scene)) << a.base_scene;
   const StudySpec b = load_study(root + "bands-case06.toml");
   EXPECT_EQ(b.method, Method::kPropagation);
-  EXPECT_NE(b.fit_report.find("out/fit-case06/fit.json"), std::string::npos);
+  EXPECT_NE(b.fit_report.find("out/fit/case06/fit.json"), std::string::npos);
   EXPECT_EQ(b.outputs.size(), 3u * (1 + 1 + 8));
   // The targets file of inverse/ gives the plot's target points.
   const auto t = load_target_points(b);
