@@ -20,6 +20,8 @@ import subprocess
 import sys
 import tempfile
 
+from bench_io import print_and_write_json
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
@@ -72,13 +74,7 @@ def main():
         }
     res["ratio_5mm_over_10mm"] = res["grids"]["5mm"]["wall_s_per_simulated_s"] / res["grids"]["10mm"]["wall_s_per_simulated_s"]
     res["target_5mm_revolution_under_30_s"] = res["grids"]["5mm"]["projected_wall_s_per_revolution_20rpm"] < 30.0
-    text = json.dumps(res, indent=1)
-    print(text)
-    if a.out:
-        tmpf = a.out + ".tmp"
-        with open(tmpf, "w") as f:
-            f.write(text + "\n")
-        os.replace(tmpf, a.out)
+    print_and_write_json(res, a.out, indent=1)
 
 
 if __name__ == "__main__":

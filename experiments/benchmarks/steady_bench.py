@@ -24,6 +24,8 @@ import subprocess
 import sys
 import tempfile
 
+from bench_io import print_and_write_json
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCENE = os.path.join(ROOT, "experiments", "study", "case06.toml")
 
@@ -86,13 +88,7 @@ def main():
            if routes["warm"]["angle_of_repose_deg"] is not None and routes["cold_5pct"]["angle_of_repose_deg"] is not None
            else None,
            "note": "a steady route whose mode is 'transient' did not find a steady state and fell back (mode_reason)"}
-    text = json.dumps(res, indent=2)
-    print(text)
-    if a.out:
-        tmpf = a.out + ".tmp"
-        with open(tmpf, "w") as f:
-            f.write(text + "\n")
-        os.replace(tmpf, a.out)
+    print_and_write_json(res, a.out, indent=2)
 
 
 if __name__ == "__main__":

@@ -29,6 +29,8 @@ import subprocess
 import sys
 import tempfile
 
+from bench_io import print_and_write_json
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCENE = os.path.join(ROOT, "experiments", "study", "case06.toml")
 
@@ -127,13 +129,7 @@ def main():
                     e["within_2_sigma_1"] = abs(e["error_sigma_1"]) <= 2
             out["speeds"].append(row)
             print(json.dumps(row), file=sys.stderr, flush=True)
-    text = json.dumps(out, indent=1)
-    print(text)
-    if a.out:
-        tmpf = a.out + ".tmp"
-        with open(tmpf, "w") as f:
-            f.write(text + "\n")
-        os.replace(tmpf, a.out)
+    print_and_write_json(out, a.out, indent=1)
 
 
 if __name__ == "__main__":

@@ -21,8 +21,8 @@ TwinCase one_parameter_case() {
   return tc;
 }
 
-TEST(InverseDrumTwin, FidelityWarmStartsKeyIsReadAndChecked) {
-  const std::string head = R"(
+/// The smallest fit spec the parser takes, for the [fidelity] key tests.
+const std::string kMinimalSpec = R"(
 [model]
 name = "drum_surrogate"
 [targets]
@@ -33,6 +33,9 @@ key = "wall.specularity"
 bounds = [0.001, 1.0]
 start = 0.1
 )";
+
+TEST(InverseDrumTwin, FidelityWarmStartsKeyIsReadAndChecked) {
+  const std::string head = kMinimalSpec;
   EXPECT_TRUE(inverse::parse_fit_spec(head, "f.toml", ".").warm_starts);  // default
   EXPECT_FALSE(inverse::parse_fit_spec(head + "[fidelity]\nwarm_starts = false\n", "f.toml", ".").warm_starts);
   try {
@@ -45,17 +48,7 @@ start = 0.1
 }
 
 TEST(InverseDrumTwin, FidelityColdOverridesAreReadAndApplyOnlyToColdCases) {
-  const std::string spec = R"(
-[model]
-name = "drum_surrogate"
-[targets]
-file = "t.toml"
-speeds = [20]
-[[parameter]]
-key = "wall.specularity"
-bounds = [0.001, 1.0]
-start = 0.1
-[fidelity]
+  const std::string spec = kMinimalSpec + R"([fidelity]
 overrides = ["numerics.revolutions=0.25"]
 cold_overrides = ["numerics.revolutions=0.5"]
 )";
