@@ -28,6 +28,7 @@ import statistics as st
 import subprocess
 import sys
 import tempfile
+import tomllib
 
 from bench_io import print_and_write_json
 
@@ -51,18 +52,14 @@ def run(drumcal, out, sets, start=None):
 
 
 def resolved_value(drumcal, sets, key):
-    """The value of `key` in the resolved scene (drumcal check), for the 5 % change."""
+    """The value of `key` in the resolved scene (`drumcal check` prints it as TOML), for the 5 % change."""
     cmd = [drumcal, "check", SCENE] + sum([["--set", s] for s in sets], [])
-    out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
-    section, name = key.rsplit(".", 1)
-    current = None
-    for line in out.splitlines():
-        line = line.strip()
-        if line.startswith("[") and line.endswith("]"):
-            current = line[1:-1]
-        elif current == section and line.split("=")[0].strip() == name:
-            return float(line.split("=", 1)[1].split("#")[0])
-    sys.exit(f"warm_fixed_bench: key {key} not found in the resolved scene")
+    node = tomllib.loads(subprocess.run(cmd, capture_output=True, text=True, check=True).stdout)
+    for part in key.split("."):
+        if not isinstance(node, dict) or part not in node:
+            sys.exit(f"warm_fixed_bench: key {key} not found in the resolved scene")
+        node = node[part]
+    return float(node)
 
 
 def main():

@@ -539,22 +539,19 @@ std::string TwoFluidSolver::check_field(const FlowField& f) const {
 }
 
 void massless_solids_follow_neighbours(const DrumMesh& mesh, double floor, FlowField& f) {
-  const FlowField in = f;
+  const Eigen::VectorXd ux = f.us_x, uy = f.us_y;  // only the solids velocity changes
   for (int c = 0; c < mesh.num_cells(); ++c) {
-    if (in.alpha_s[c] >= floor) continue;
+    if (f.alpha_s[c] >= floor) continue;
     double sx = 0.0, sy = 0.0;
     int m = 0;
-    for (int fi : mesh.cell_faces(c)) {
-      const Face& fc = mesh.face(fi);
-      if (fc.neighbour < 0) continue;
-      const int N = fc.owner == c ? fc.neighbour : fc.owner;
-      if (in.alpha_s[N] < floor) continue;
-      sx += in.us_x[N];
-      sy += in.us_y[N];
+    for (int N : mesh.neighbours(c)) {
+      if (f.alpha_s[N] < floor) continue;
+      sx += ux[N];
+      sy += uy[N];
       ++m;
     }
-    f.us_x[c] = m > 0 ? sx / m : in.ug_x[c];
-    f.us_y[c] = m > 0 ? sy / m : in.ug_y[c];
+    f.us_x[c] = m > 0 ? sx / m : f.ug_x[c];
+    f.us_y[c] = m > 0 ? sy / m : f.ug_y[c];
   }
 }
 

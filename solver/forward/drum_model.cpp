@@ -30,16 +30,14 @@ class DrumModel final : public ForwardModel {
     for (const auto& [k, v] : f.overrides) apply_override(s, k, v, "fidelity '" + f.name + "'");
     apply_parameter(s, "operation.rpm", c.rpm, "case");
     for (const auto& [k, v] : c.parameters) apply_parameter(s, k, v, "parameter point");
-    validate_scene(s, "forward model");
     RunOptions ro;
     if (c.warm_start && c.warm_start->cell_size_m == s.numerics.cell_size_m &&
         c.warm_start->radius_m == s.drum.radius())
       ro.initial = &c.warm_start->field;
-    if (!ro.initial) {
+    else
       for (const auto& [k, v] : f.cold_overrides)
         apply_override(s, k, v, "fidelity '" + f.name + "' (cold start)");
-      if (!f.cold_overrides.empty()) validate_scene(s, "forward model (cold start)");
-    }
+    validate_scene(s, "forward model");
     const RunResult r = run_transient(s, ro);
     out.ok = r.ok && r.diagnostics.surface.ok;
     out.mode = r.mode;
