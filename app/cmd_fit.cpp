@@ -162,8 +162,12 @@ void run(const FitCli& cli) {
   ro.progress = !cli.quiet;
   std::vector<std::string> warnings;
   if (!cli.compare) {
+    inv::LiveHistory live((fs::path(out) / "history.live.csv").string(), spec);
+    ro.on_point = live.observer();
     const inv::FitResult r = inv::run_fit(spec, targets, *model, ro);
     inv::write_fit_outputs(out, r, spec, targets, &warnings);
+    live.remove();  // history.csv now holds the same rows
+    if (!r.observer_error.empty()) warnings.push_back("live history stopped: " + r.observer_error);
     std::cout << inv::brief_report(r, spec);
     for (const auto& w : warnings) std::cerr << "drumcal: warning: " << w << "\n";
     std::cout << "\n  wrote " << out << "/fit.json, history.csv and PNGs" << std::endl;
@@ -190,10 +194,17 @@ void run(const FitCli& cli) {
   for (const auto& n : names) {
     ro.optimizer = n;
     std::cout << "\n== " << n << " ==" << std::endl;
+    const std::string dir = (fs::path(out) / n).string();
+    ensure_out_dir(dir);
+    inv::LiveHistory live((fs::path(dir) / "history.live.csv").string(), spec);
+    ro.on_point = live.observer();
     inv::CompareEntry e{n, inv::run_fit(spec, targets, *model, ro)};
     inv::FitSpec s = spec;
     s.optimizer.name = n;
-    inv::write_fit_outputs((fs::path(out) / n).string(), e.result, s, targets, &warnings);
+    inv::write_fit_outputs(dir, e.result, s, targets, &warnings);
+    live.remove();
+    if (!e.result.observer_error.empty())
+      warnings.push_back(n + ": live history stopped: " + e.result.observer_error);
     std::cout << inv::brief_report(e.result, s);
     entries.push_back(std::move(e));
   }

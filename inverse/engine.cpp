@@ -114,6 +114,11 @@ long Engine::failed_points() const {
   return failed_;
 }
 
+std::string Engine::observer_error() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return observer_error_;
+}
+
 std::vector<Engine::EvalPtr> Engine::history() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return history_;
@@ -324,6 +329,14 @@ std::vector<Engine::EvalPtr> Engine::evaluate(const std::vector<std::vector<doub
         done = pe;
         point_cache_.emplace(u, done);
         history_.push_back(done);
+        if (observer_) {
+          try {
+            observer_(*done);
+          } catch (const std::exception& e) {
+            observer_ = nullptr;  // e.g. the disk filled up: the fit matters more than its log
+            observer_error_ = e.what();
+          }
+        }
         if (done->ok) {
           if (!best_ || done->misfit < best_->misfit) best_ = done;
           worst_ok_ = std::max(worst_ok_, done->misfit);

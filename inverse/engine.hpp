@@ -21,10 +21,13 @@
 ///    spec's [fidelity].warm_starts is false (every case cold, outputs independent of history).
 ///  - Failure: a case with ok = false (or an exception) makes the point failed, with its reason
 ///    ("20 rpm: <reason>"); the point's misfit is +inf. Never thrown.
-///  - History: every distinct point, in order of completion, with time, outputs and status.
+///  - History: every distinct point, in order of completion, with time, outputs and status. An
+///    observer (set_point_observer) sees each new point as it completes, in index order, so a
+///    long fit can write its history as it goes.
 #include <Eigen/Dense>
 
 #include <atomic>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -120,6 +123,13 @@ class Engine {
   /// Progress line updated after each point (may be null). Not owned.
   void set_progress(ProgressLine* p) { progress_ = p; }
 
+  /// Called once per new distinct point, in index order, while the engine's lock is held (keep it
+  /// short: one CSV line). It must not call back into the engine. If it throws, the engine stops
+  /// calling it and keeps the message (observer_error); the fit itself goes on.
+  using PointObserver = std::function<void(const PointEvaluation&)>;
+  void set_point_observer(PointObserver f) { observer_ = std::move(f); }
+  std::string observer_error() const;
+
  private:
   struct CaseEntry;
   std::shared_ptr<CaseEntry> find_warm_start_locked(size_t speed, const std::vector<double>& sub) const;
@@ -144,6 +154,8 @@ class Engine {
   long failed_ = 0;
   std::atomic<long> case_solves_{0}, case_hits_{0}, point_hits_{0};
   ProgressLine* progress_ = nullptr;
+  PointObserver observer_;
+  std::string observer_error_;
   std::chrono::steady_clock::time_point start_;
 };
 

@@ -179,6 +179,7 @@ FitResult run_fit(const FitSpec& spec_in, const Targets& targets, const ForwardM
   ProgressLine progress("fit " + opt.name, opt.max_evaluations, "points");
   progress.set_enabled(ro.progress);
   engine.set_progress(&progress);
+  if (ro.on_point) engine.set_point_observer(ro.on_point);
 
   FitResult res;
   res.optimizer = opt.name;
@@ -277,6 +278,7 @@ FitResult run_fit(const FitSpec& spec_in, const Targets& targets, const ForwardM
   res.point_cache_hits = engine.point_cache_hits();
   res.failed_points = engine.failed_points();
   res.wall_time_s = engine.elapsed_s();
+  res.observer_error = engine.observer_error();
   return res;
 }
 

@@ -78,12 +78,14 @@ struct FitResult {
   std::vector<Engine::EvalPtr> history;
   long points = 0, case_solves = 0, case_cache_hits = 0, point_cache_hits = 0, failed_points = 0;
   double wall_time_s = 0;
+  std::string observer_error;  ///< why on_point stopped being called (empty: it never failed)
   int threads = 1;
 };
 
 struct FitRunOptions {
   bool progress = true;          ///< progress line on stderr
   std::string optimizer;         ///< overrides spec.optimizer.name when not empty
+  Engine::PointObserver on_point;  ///< sees each new point as it completes (e.g. LiveHistory)
 };
 
 /// Runs the fit. Throws InputError for inconsistent inputs (missing speed, unknown key), never for

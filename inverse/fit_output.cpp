@@ -271,28 +271,58 @@ std::string fit_json_text(const FitResult& r, const FitSpec& spec, const Targets
   return j.dump(2) + "\n";
 }
 
-std::string history_csv_text(const FitResult& r, const FitSpec& spec) {
+std::string history_csv_header(const std::vector<FitParameter>& parameters,
+                               const std::vector<double>& speeds) {
   std::ostringstream os;
   os << "index,time_s,stage,status,misfit";
-  for (const auto& p : r.parameters) os << "," << p.label();
-  for (double rpm : spec.speeds) {
+  for (const auto& p : parameters) os << "," << p.label();
+  for (double rpm : speeds) {
     const std::string t = rpm_tag(rpm);
     os << ",angle_deg@" << t << ",active_layer_m@" << t << ",ok@" << t << ",solve_wall_time_s@"
        << t << ",warm_start@" << t << ",extrapolated_profile_points@" << t;
   }
   os << ",reason\n";
-  for (const auto& e : r.history) {
-    os << e->index << "," << g(e->time_s, 6) << "," << csv_quote(e->stage) << ","
-       << (e->ok ? "ok" : "failed") << "," << (e->ok ? g(e->misfit, 10) : "");
-    for (double x : e->x) os << "," << g(x, 10);
-    for (const auto& c : e->cases) {
-      os << "," << (c.ok ? g(c.angle_deg, 8) : "") << "," << (c.ok ? g(c.active_layer_m, 8) : "")
-         << "," << (c.ok ? 1 : 0) << "," << g(c.wall_time_s, 4) << "," << (c.warm_started ? 1 : 0)
-         << "," << c.extrapolated_profile_points;
-    }
-    os << "," << csv_quote(e->reason) << "\n";
-  }
   return os.str();
+}
+
+std::string history_csv_row(const PointEvaluation& e) {
+  std::ostringstream os;
+  os << e.index << "," << g(e.time_s, 6) << "," << csv_quote(e.stage) << ","
+     << (e.ok ? "ok" : "failed") << "," << (e.ok ? g(e.misfit, 10) : "");
+  for (double x : e.x) os << "," << g(x, 10);
+  for (const auto& c : e.cases) {
+    os << "," << (c.ok ? g(c.angle_deg, 8) : "") << "," << (c.ok ? g(c.active_layer_m, 8) : "")
+       << "," << (c.ok ? 1 : 0) << "," << g(c.wall_time_s, 4) << "," << (c.warm_started ? 1 : 0)
+       << "," << c.extrapolated_profile_points;
+  }
+  os << "," << csv_quote(e.reason) << "\n";
+  return os.str();
+}
+
+std::string history_csv_text(const FitResult& r, const FitSpec& spec) {
+  std::string s = history_csv_header(r.parameters, spec.speeds);
+  for (const auto& e : r.history) s += history_csv_row(*e);
+  return s;
+}
+
+LiveHistory::LiveHistory(std::string path, const FitSpec& spec)
+    : path_(std::move(path)), file_(std::make_shared<std::ofstream>(path_, std::ios::trunc)) {
+  *file_ << history_csv_header(ParameterSpace(spec).parameters(), spec.speeds) << std::flush;
+  if (!*file_) throw std::runtime_error("cannot write " + path_);
+}
+
+Engine::PointObserver LiveHistory::observer() const {
+  // The observer holds the stream (shared), so it stays valid however long the engine keeps it.
+  return [f = file_, path = path_](const PointEvaluation& e) {
+    *f << history_csv_row(e) << std::flush;  // flushed per row: a killed fit keeps every row
+    if (!*f) throw std::runtime_error("cannot append to " + path);
+  };
+}
+
+void LiveHistory::remove() {
+  file_->close();
+  std::error_code ec;
+  fs::remove(path_, ec);
 }
 
 void write_fit_outputs(const std::string& dir, const FitResult& r, const FitSpec& spec,

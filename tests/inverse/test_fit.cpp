@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
+#include <sstream>
 #include <map>
 #include <mutex>
 #include <string>
@@ -246,9 +248,22 @@ TEST(InverseFit, FailingModelFitCompletesAndRecordsFailures) {
     const Targets targets = twin_targets(*model, spec, kTruth);  // phi = 0.3, in the good part
     FitRunOptions ro;
     ro.progress = false;
+    // The live history (written as the fit goes) must end up with exactly the final rows.
+    const std::string live_path = ::testing::TempDir() + "drumcal_live_history_" + opt + ".csv";
+    LiveHistory live(live_path, spec);
+    ro.on_point = live.observer();
     const FitResult r = run_fit(spec, targets, *model, ro);
     EXPECT_NE(r.status, "failed") << opt;
     EXPECT_GT(r.failed_points, 0) << opt;
+    EXPECT_TRUE(r.observer_error.empty()) << r.observer_error;
+    {
+      std::ifstream f(live_path);
+      std::stringstream ss;
+      ss << f.rdbuf();
+      EXPECT_EQ(ss.str(), history_csv_text(r, spec)) << opt;
+    }
+    live.remove();
+    EXPECT_FALSE(std::ifstream(live_path).good());
     int with_reason = 0;
     for (const auto& e : r.history)
       if (!e->ok && e->reason.find("analytic failure region") != std::string::npos &&
@@ -262,6 +277,26 @@ TEST(InverseFit, FailingModelFitCompletesAndRecordsFailures) {
     EXPECT_NE(csv.find("analytic failure region"), std::string::npos);
     std::printf("[failing %s] points %ld, failed %ld, phi = %.5f\n", opt, r.points, r.failed_points, r.x[2]);
   }
+}
+
+TEST(InverseFit, AThrowingPointObserverIsDroppedAndTheFitGoesOn) {
+  const auto model = make_analytic_model("drum_surrogate");
+  FitSpec spec = surrogate_spec({20, 42, 65}, "ceres_lm");
+  const Targets targets = twin_targets(*model, spec, kTruth);
+  FitRunOptions ro;
+  ro.progress = false;
+  int calls = 0;
+  std::vector<long> order;
+  ro.on_point = [&](const PointEvaluation& e) {
+    order.push_back(e.index);
+    if (++calls == 3) throw std::runtime_error("disk full");
+  };
+  const FitResult r = run_fit(spec, targets, *model, ro);
+  EXPECT_EQ(calls, 3);
+  EXPECT_EQ(order, (std::vector<long>{0, 1, 2}));  // index order
+  EXPECT_EQ(r.observer_error, "disk full");
+  EXPECT_GT(r.points, 3);
+  EXPECT_NE(r.status, "failed");
 }
 
 TEST(InverseFit, OptimumInsideTheFailureRegionEndsAtItsEdge) {

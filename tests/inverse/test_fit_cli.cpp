@@ -89,6 +89,8 @@ TEST(InverseFitCli, SurrogateFitWritesFitJsonHistoryAndPictures) {
   int rows = -1;
   while (std::getline(h, line)) ++rows;
   EXPECT_EQ(rows, j["evaluations"].get<int>());
+  // The history written as the fit went is removed once history.csv is written.
+  EXPECT_FALSE(fs::exists(d / "out" / "history.live.csv"));
   if (have_gnuplot()) {
     for (const char* png : {"misfit_vs_evaluations.png", "misfit_vs_wall_time.png", "angle_fit.png",
                             "profile_20rpm.png", "profile_42rpm.png", "profile_65rpm.png"}) {
