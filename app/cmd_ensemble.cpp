@@ -42,13 +42,7 @@ void validate_drum_study(const uq::StudySpec& spec) {
                        format_double(lo) + ", " + format_double(hi) + "] of " + d.describe() +
                        " leaves the allowed range of '" + p.key + "' " + k->range_text());
   }
-  if (spec.fidelity.overrides.empty()) return;
-  std::vector<std::string> sets;
-  for (const auto& [key, v] : spec.overrides) sets.push_back(key + "=" + v);
-  Scene scene = load_scene(spec.base_scene, sets);
-  const std::string source = spec.file + ": [fidelity] overrides";
-  for (const auto& [key, v] : spec.fidelity.overrides) apply_override(scene, key, v, source);
-  validate_scene(scene, source);
+  validate_drum_fidelity(spec.base_scene, spec.overrides, spec.fidelity, spec.file);
 }
 
 }  // namespace

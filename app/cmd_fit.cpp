@@ -87,22 +87,6 @@ void validate_parameters(const inv::FitSpec& spec, const ForwardModel& model) {
   }
 }
 
-/// Drum: the fidelity's overrides are scene keys with valid values on top of the base scene and
-/// [model].overrides, checked now rather than in the first forward run.
-void validate_drum_fidelity(const inv::FitSpec& spec) {
-  if (spec.model != "drum" || (spec.fidelity.overrides.empty() && spec.fidelity.cold_overrides.empty()))
-    return;
-  std::vector<std::string> sets;
-  for (const auto& [k, v] : spec.model_overrides) sets.push_back(k + "=" + v);
-  Scene scene = load_scene(spec.base_scene, sets);
-  const std::string source = spec.file + ": [fidelity] overrides";
-  for (const auto& [k, v] : spec.fidelity.overrides) apply_override(scene, k, v, source);
-  validate_scene(scene, source);
-  const std::string cold_source = spec.file + ": [fidelity] cold_overrides";
-  for (const auto& [k, v] : spec.fidelity.cold_overrides) apply_override(scene, k, v, cold_source);
-  validate_scene(scene, cold_source);
-}
-
 /// ensure_writable_directory with the option named in the message (an InputError: exit 2).
 void ensure_out_dir(const std::string& out) {
   try {
@@ -152,7 +136,8 @@ void run(const FitCli& cli) {
     targets.at(rpm, input_location(spec.file, 0, "targets.speeds"));  // validate before work
   auto model = build_model(spec);
   validate_parameters(spec, *model);
-  validate_drum_fidelity(spec);
+  if (spec.model == "drum")
+    validate_drum_fidelity(spec.base_scene, spec.model_overrides, spec.fidelity, spec.file);
   const std::string out =
       cli.out.empty() ? (fs::path("out") / "fit" / fs::path(cli.spec).stem()).string() : cli.out;
   ensure_out_dir(out);  // after every input check: a bad input creates no folder

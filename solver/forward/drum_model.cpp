@@ -79,4 +79,20 @@ std::unique_ptr<ForwardModel> make_drum_model(
   return std::make_unique<DrumModel>(load_scene(scene_file, sets));
 }
 
+void validate_drum_fidelity(const std::string& scene_file,
+                            const std::vector<std::pair<std::string, std::string>>& overrides,
+                            const Fidelity& fidelity, const std::string& spec_file) {
+  if (fidelity.overrides.empty() && fidelity.cold_overrides.empty()) return;
+  std::vector<std::string> sets;
+  for (const auto& [k, v] : overrides) sets.push_back(k + "=" + v);
+  Scene scene = load_scene(scene_file, sets);
+  const std::string source = spec_file + ": [fidelity] overrides";
+  for (const auto& [k, v] : fidelity.overrides) apply_override(scene, k, v, source);
+  validate_scene(scene, source);
+  if (fidelity.cold_overrides.empty()) return;
+  const std::string cold_source = spec_file + ": [fidelity] cold_overrides";
+  for (const auto& [k, v] : fidelity.cold_overrides) apply_override(scene, k, v, cold_source);
+  validate_scene(scene, cold_source);
+}
+
 }  // namespace drumcal

@@ -18,4 +18,12 @@ std::unique_ptr<ForwardModel> make_drum_model(
     const std::string& scene_file,
     const std::vector<std::pair<std::string, std::string>>& overrides = {});
 
+/// Checks now, rather than in the first forward run, that a fidelity's overrides, and its
+/// cold_overrides on top of them, are scene keys with valid values on the scene file with
+/// `overrides` applied. InputError otherwise, naming "<spec_file>: [fidelity] overrides" (or
+/// cold_overrides), the key and its allowed range. Used by `drumcal fit` and `drumcal ensemble`.
+void validate_drum_fidelity(const std::string& scene_file,
+                            const std::vector<std::pair<std::string, std::string>>& overrides,
+                            const Fidelity& fidelity, const std::string& spec_file);
+
 }  // namespace drumcal

@@ -196,6 +196,12 @@ TEST_F(BadInput, FitSpecErrors) {
       {"drum_not_a_scene_key.toml",
        {"drum_not_a_scene_key.toml:8", "'parameter[0].key'", "'wall.specularty' is not a scene key",
         "did you mean 'wall.specularity'"}},
+      {"drum_bad_fidelity_override.toml",
+       {"drum_bad_fidelity_override.toml: [fidelity] overrides", "'numerics.cell_size_m'",
+        "value -1.0 is outside the allowed range (0, inf)"}},
+      {"drum_bad_cold_override.toml",
+       {"drum_bad_cold_override.toml: [fidelity] cold_overrides", "'numerics.revolutoins'",
+        "did you mean 'numerics.revolutions'"}},
   };
   for (const auto& c : cases)
     expect_rejected("fit \"" + data("fits/") + c.file + "\" --quiet --out \"" + out.string() + "\"",
@@ -220,6 +226,9 @@ TEST_F(BadInput, StudySpecErrors) {
       {"drum_support_outside_key_range.toml",
        {"drum_support_outside_key_range.toml:6", "'parameter.lo'", "[0.1, 1.5]",
         "allowed range of 'wall.specularity' [0, 1]"}},
+      {"drum_bad_fidelity_override.toml",
+       {"drum_bad_fidelity_override.toml: [fidelity] overrides", "'numerics.cell_size_m'",
+        "value -1.0 is outside the allowed range (0, inf)"}},
   };
   expect_rejected("ensemble \"" + data("studies/no_such_study.toml") + "\" --quiet --out \"" + out.string() + "\"",
                   {"no_such_study.toml", "cannot read the study file"}, out);
