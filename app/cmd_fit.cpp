@@ -8,6 +8,8 @@
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
+#include <atomic>
+#include <csignal>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -32,6 +34,36 @@ namespace drumcal::app {
 
 namespace {
 
+/// SIGINT / SIGTERM during a fit: the first one asks the fit to stop at its best point so far
+/// (inverse::FitRunOptions::interrupt) and puts the default action back, so a second one ends
+/// the process at once. std::atomic<int> is lock-free here, so storing to it is signal-safe.
+std::atomic<int> g_fit_signal{0};
+extern "C" void on_fit_signal(int sig) {
+  g_fit_signal.store(sig);
+  std::signal(sig, SIG_DFL);
+}
+static_assert(std::atomic<int>::is_always_lock_free, "the signal flag must be lock-free");
+
+/// Installs on_fit_signal for SIGINT and SIGTERM for its lifetime.
+class FitSignalGuard {
+ public:
+  FitSignalGuard() {
+    g_fit_signal.store(0);
+    old_int_ = std::signal(SIGINT, on_fit_signal);
+    old_term_ = std::signal(SIGTERM, on_fit_signal);
+  }
+  ~FitSignalGuard() {
+    std::signal(SIGINT, old_int_);
+    std::signal(SIGTERM, old_term_);
+  }
+  FitSignalGuard(const FitSignalGuard&) = delete;
+  FitSignalGuard& operator=(const FitSignalGuard&) = delete;
+
+ private:
+  void (*old_int_)(int) = SIG_DFL;
+  void (*old_term_)(int) = SIG_DFL;
+};
+
 namespace fs = std::filesystem;
 namespace inv = drumcal::inverse;
 
@@ -44,6 +76,7 @@ struct FitCli {
   std::string optimizers = "ceres_lm,ceres_dogleg,bobyqa,cobyla,sbplx,crs2_lm";
   int threads = 0;
   int max_evaluations = 0;
+  double max_wall_time_s = 0;
   bool quiet = false;
 };
 
@@ -115,7 +148,11 @@ void print_header(const inv::FitSpec& spec, const inv::Targets& targets, const F
     for (const auto& [k, v] : spec.fidelity.cold_overrides) std::cout << " " << k << "=" << v;
   }
   std::cout << "\n  threads   " << spec.threads << ";  max evaluations "
-            << spec.optimizer.max_evaluations << std::endl;
+            << spec.optimizer.max_evaluations
+            << (spec.optimizer.max_wall_time_s > 0
+                    ? ";  wall-time budget " + format_double(spec.optimizer.max_wall_time_s) + " s"
+                    : std::string())
+            << "  (Ctrl-C stops at the best point so far)" << std::endl;
 }
 
 void run(const FitCli& cli) {
@@ -123,6 +160,7 @@ void run(const FitCli& cli) {
   for (const auto& kv : cli.sets) spec.model_overrides.push_back(inv::split_override(kv, "--set"));
   if (cli.threads > 0) spec.threads = cli.threads;
   if (cli.max_evaluations > 0) spec.optimizer.max_evaluations = cli.max_evaluations;
+  if (cli.max_wall_time_s > 0) spec.optimizer.max_wall_time_s = cli.max_wall_time_s;
   if (!cli.optimizer.empty()) {
     try {
       spec.optimizer.name = inv::canonical_optimizer_name(cli.optimizer);
@@ -145,6 +183,8 @@ void run(const FitCli& cli) {
 
   inv::FitRunOptions ro;
   ro.progress = !cli.quiet;
+  FitSignalGuard signals;
+  ro.interrupt = &g_fit_signal;
   std::vector<std::string> warnings;
   if (!cli.compare) {
     inv::LiveHistory live((fs::path(out) / "history.live.csv").string(), spec);
@@ -190,8 +230,13 @@ void run(const FitCli& cli) {
     live.remove();
     if (!e.result.observer_error.empty())
       warnings.push_back(n + ": live history stopped: " + e.result.observer_error);
+    const bool interrupted = g_fit_signal.load() != 0;
     std::cout << inv::brief_report(e.result, s);
     entries.push_back(std::move(e));
+    if (interrupted) {
+      std::cout << "  (interrupted: the optimizers after " << n << " are not run)\n";
+      break;
+    }
   }
   inv::write_compare_outputs(out, entries, spec, &warnings);
   std::cout << "\noptimizer comparison (" << spec.file << "):\n" << inv::compare_table(entries);
@@ -228,6 +273,10 @@ void register_fit(CLI::App& app) {
   cmd->add_option("--max-evaluations", cli->max_evaluations,
                   "override [optimizer].max_evaluations (parameter points)")
       ->check(CLI::Range(1, 100000000));
+  cmd->add_option("--max-wall-time", cli->max_wall_time_s,
+                  "override [optimizer].max_wall_time_s: end the optimiser runs after this many "
+                  "seconds (the running evaluations finish first)")
+      ->check(CLI::PositiveNumber);
   cmd->add_flag("--quiet", cli->quiet, "no progress line");
   cmd->callback([cli] { run(*cli); });
 }

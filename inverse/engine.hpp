@@ -130,6 +130,18 @@ class Engine {
   void set_point_observer(PointObserver f) { observer_ = std::move(f); }
   std::string observer_error() const;
 
+  /// Asked by the optimisers after each Ceres iteration and before each NLopt evaluation: a
+  /// non-empty status ("stopped", "max_wall_time") ends the run with that status and message.
+  /// The evaluations already running finish first. Must be thread-safe (it is called from the
+  /// optimiser threads); set before the fit starts.
+  struct StopRequest {
+    std::string status, message;
+    bool requested() const { return !status.empty(); }
+  };
+  using StopCheck = std::function<StopRequest()>;
+  void set_stop_check(StopCheck f) { stop_check_ = std::move(f); }
+  StopRequest stop_request() const { return stop_check_ ? stop_check_() : StopRequest{}; }
+
  private:
   struct CaseEntry;
   std::shared_ptr<CaseEntry> find_warm_start_locked(size_t speed, const std::vector<double>& sub) const;
@@ -156,6 +168,7 @@ class Engine {
   ProgressLine* progress_ = nullptr;
   PointObserver observer_;
   std::string observer_error_;
+  StopCheck stop_check_;
   std::chrono::steady_clock::time_point start_;
 };
 

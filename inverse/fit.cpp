@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <memory>
+#include <cstdio>
 #include <limits>
 #include <numeric>
 #include <random>
@@ -180,6 +182,20 @@ FitResult run_fit(const FitSpec& spec_in, const Targets& targets, const ForwardM
   progress.set_enabled(ro.progress);
   engine.set_progress(&progress);
   if (ro.on_point) engine.set_point_observer(ro.on_point);
+  const double max_wall = spec.optimizer.max_wall_time_s;
+  auto told = std::make_shared<std::atomic<bool>>(false);
+  engine.set_stop_check([&engine, interrupt = ro.interrupt, max_wall, told]() -> Engine::StopRequest {
+    if (interrupt && interrupt->load() != 0) {
+      if (!told->exchange(true))
+        std::fprintf(stderr, "\ndrumcal: signal %d: stopping once the running evaluations finish "
+                             "(send it again to abort at once)\n", interrupt->load());
+      return {"stopped", "stopped by signal " + std::to_string(interrupt->load()) +
+                             " (the best point so far is the result)"};
+    }
+    if (max_wall > 0 && engine.elapsed_s() >= max_wall)
+      return {"max_wall_time", "wall-time budget reached (" + fmt(max_wall, 6) + " s)"};
+    return {};
+  });
 
   FitResult res;
   res.optimizer = opt.name;
@@ -210,6 +226,18 @@ FitResult run_fit(const FitSpec& spec_in, const Targets& targets, const ForwardM
   auto worker = [&] {
     for (size_t k = next++; k < starts.size(); k = next++) {
       const std::string stage = opt.name + " start " + std::to_string(k);
+      if (const auto stop = engine.stop_request(); stop.requested()) {
+        // Stopped before this start's run began: it keeps its start point.
+        LocalRun r;
+        r.optimizer = opt.name;
+        r.stage = stage;
+        r.u0 = r.u = starts[k];
+        r.misfit = start_evals[k]->misfit;
+        r.status = stop.status;
+        r.message = stop.message + "; this start was not run";
+        res.runs[k] = r;
+        continue;
+      }
       if (!start_evals[k]->ok && !global) {
         // A local optimiser cannot start from a failed point: record and move on.
         LocalRun r;
@@ -266,9 +294,12 @@ FitResult run_fit(const FitSpec& spec_in, const Targets& targets, const ForwardM
     res.status = best_run ? best_run->status : "failed";
     res.message = best_run ? best_run->message : "";
     if (res.status == "failed") res.status = "stopped";  // a usable point exists
-    // 4. How well determined, at the best point.
+    // 4. How well determined, at the best point (not after a signal: the user wants out now).
     const double h = opt.covariance_fd_step > 0 ? opt.covariance_fd_step : opt.fd_step;
-    res.ident = analyse_identifiability(engine, res.u, h, opt.svd_flag_ratio, spec.threads);
+    if (ro.interrupt && ro.interrupt->load() != 0)
+      res.ident.message = "skipped: " + engine.stop_request().message;
+    else
+      res.ident = analyse_identifiability(engine, res.u, h, opt.svd_flag_ratio, spec.threads);
   }
   progress.finish("best misfit " + fmt(res.misfit, 6));
   res.history = engine.history();

@@ -16,6 +16,7 @@
 ///   determined: moving 1/s_i (in scaled units) along it raises the misfit by only 0.5.
 #include <Eigen/Dense>
 
+#include <atomic>
 #include <string>
 #include <vector>
 
@@ -64,7 +65,7 @@ Identifiability analyse_identifiability(Engine& engine, const std::vector<double
                                         double flag_ratio, int threads);
 
 struct FitResult {
-  std::string status;   ///< converged | max_evaluations | max_iterations | stopped | failed
+  std::string status;   ///< converged | max_evaluations | max_iterations | max_wall_time | stopped | failed
   std::string message;
   std::string optimizer;
   std::string model_name;
@@ -86,6 +87,10 @@ struct FitRunOptions {
   bool progress = true;          ///< progress line on stderr
   std::string optimizer;         ///< overrides spec.optimizer.name when not empty
   Engine::PointObserver on_point;  ///< sees each new point as it completes (e.g. LiveHistory)
+  /// Set (to the signal number) from outside, e.g. by a SIGINT handler: the optimiser runs end
+  /// after the evaluations running then, with status "stopped", the identifiability analysis is
+  /// skipped, and the best point so far is the result. Null: no external stop.
+  const std::atomic<int>* interrupt = nullptr;
 };
 
 /// Runs the fit. Throws InputError for inconsistent inputs (missing speed, unknown key), never for

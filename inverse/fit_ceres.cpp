@@ -58,22 +58,28 @@ class BatchedCentralDiffCost final : public ceres::CostFunction {
   std::atomic<long>* requested_;
 };
 
+/// Ends the run (Ceres keeps its best accepted point) once the point budget is spent or the
+/// engine's stop check asks for it (a wall-time budget, a signal).
 class BudgetCallback final : public ceres::IterationCallback {
  public:
-  BudgetCallback(const std::atomic<long>* requested, long budget, bool* hit)
-      : requested_(requested), budget_(budget), hit_(hit) {}
+  BudgetCallback(const Engine& engine, const std::atomic<long>* requested, long budget, bool* hit,
+                 Engine::StopRequest* stop)
+      : engine_(engine), requested_(requested), budget_(budget), hit_(hit), stop_(stop) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary&) override {
     if (requested_->load() >= budget_) {
       *hit_ = true;
       return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
     }
-    return ceres::SOLVER_CONTINUE;
+    *stop_ = engine_.stop_request();
+    return stop_->requested() ? ceres::SOLVER_TERMINATE_SUCCESSFULLY : ceres::SOLVER_CONTINUE;
   }
 
  private:
+  const Engine& engine_;
   const std::atomic<long>* requested_;
   long budget_;
   bool* hit_;
+  Engine::StopRequest* stop_;
 };
 
 /// A fixed linearisation r + J du, so ceres::Covariance sees exactly the Jacobian computed (by
@@ -138,7 +144,8 @@ LocalRun run_ceres(Engine& engine, const std::vector<double>& u0, const Optimize
   // trial point; on an expensive model that multiplies the cost per iteration, so it is off
   // unless asked for ([optimizer] bounds_line_search = true).
   so.max_num_line_search_step_size_iterations = opt.bounds_line_search ? 20 : 0;
-  BudgetCallback cb(&requested, budget, &budget_hit);
+  Engine::StopRequest stop;
+  BudgetCallback cb(engine, &requested, budget, &budget_hit, &stop);
   so.callbacks.push_back(&cb);
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);
@@ -154,6 +161,10 @@ LocalRun run_ceres(Engine& engine, const std::vector<double>& u0, const Optimize
     default: run.status = "failed"; break;
   }
   if (budget_hit) run.message = "evaluation budget reached (" + std::to_string(budget) + " points)";
+  if (stop.requested() && !budget_hit) {
+    run.status = stop.status;
+    run.message = stop.message;
+  }
   const auto ev = engine.evaluate(u, stage);  // cached: Ceres evaluated its final point
   run.misfit = ev->ok ? ev->misfit : std::numeric_limits<double>::infinity();
   if (!summary.IsSolutionUsable() && run.status != "failed") run.status = "failed";

@@ -31,6 +31,7 @@ struct ObjectiveData {
   long requested = 0;
   double best = std::numeric_limits<double>::infinity();
   std::vector<double> best_u;
+  Engine::StopRequest stop;  ///< set when the engine's stop check ended the run
 };
 
 double objective(unsigned n, const double* x, double* grad, void* data) {
@@ -38,6 +39,8 @@ double objective(unsigned n, const double* x, double* grad, void* data) {
   if (grad) std::fill(grad, grad + n, 0.0);  // only derivative-free algorithms are used
   std::vector<double> u(x, x + n);
   for (double& v : u) v = std::clamp(v, 0.0, 1.0);
+  d->stop = d->engine->stop_request();
+  if (d->stop.requested()) throw nlopt::forced_stop();  // NLopt's own way to end a run early
   ++d->requested;
   const auto ev = d->engine->evaluate(u, d->stage, d->threads);
   if (!ev->ok) {
@@ -100,6 +103,9 @@ LocalRun run_nlopt(Engine& engine, const std::vector<double>& u0, const Optimize
     if (res == nlopt::FTOL_REACHED) run.message = "function tolerance reached";
     if (res == nlopt::XTOL_REACHED) run.message = "parameter tolerance reached";
     if (res == nlopt::MAXEVAL_REACHED) run.message = "evaluation budget reached (" + std::to_string(budget) + " points)";
+  } catch (const nlopt::forced_stop&) {
+    run.status = data.stop.requested() ? data.stop.status : "stopped";
+    run.message = data.stop.requested() ? data.stop.message : "nlopt forced stop";
   } catch (const nlopt::roundoff_limited& e) {
     run.status = "converged";
     run.message = std::string("stopped by round-off: ") + e.what();

@@ -289,7 +289,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
                {"name", "max_evaluations", "max_iterations", "function_tolerance",
                 "parameter_tolerance", "gradient_tolerance", "fd_step", "covariance_fd_step",
                 "initial_step", "multistart", "multistart_design", "seed", "local_optimizer",
-                "failure_penalty_factor", "svd_flag_ratio", "bounds_line_search"},
+                "failure_penalty_factor", "svd_flag_ratio", "bounds_line_search", "max_wall_time_s"},
                file, "optimizer.");
     if (auto n = o->get("name")) {
       try {
@@ -321,6 +321,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
     positive("initial_step", op.initial_step, 1.0);
     positive("failure_penalty_factor", op.failure_penalty_factor, 1e12);
     positive("svd_flag_ratio", op.svd_flag_ratio, 1.0);
+    positive("max_wall_time_s", op.max_wall_time_s, 1e9);
     if (auto n = o->get("bounds_line_search")) {
       auto v = n->value_exact<bool>();
       if (!v) throw_input_error(file, line_of(n), "optimizer.bounds_line_search", "must be true or false");

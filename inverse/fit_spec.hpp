@@ -63,6 +63,10 @@ struct OptimizerOptions {
   int max_evaluations = 300;       ///< parameter points requested by the optimiser (cache hits
                                    ///< included; not forward solves), shared by all starts
   int max_iterations = 100;        ///< Ceres iterations per start
+  /// Wall-time budget of the optimiser runs [s] (0: none). Checked after each Ceres iteration
+  /// and before each NLopt evaluation; the evaluations running then finish first, and the
+  /// identifiability analysis at the best point still runs. Status "max_wall_time".
+  double max_wall_time_s = 0.0;
   double function_tolerance = 1e-8;  ///< Ceres function_tolerance; NLopt ftol_rel
   double parameter_tolerance = 1e-6; ///< Ceres parameter_tolerance; NLopt xtol_rel (scaled space)
   double gradient_tolerance = 1e-10; ///< Ceres gradient_tolerance

@@ -19,7 +19,7 @@ struct LocalRun {
   std::string stage;
   std::vector<double> u0, u;  ///< scaled start and end
   double misfit = 0;          ///< at u (+inf if no ok point)
-  std::string status;         ///< converged | max_evaluations | max_iterations | failed
+  std::string status;         ///< converged | max_evaluations | max_iterations | max_wall_time | stopped | failed
   std::string message;        ///< the optimiser's own words
   int iterations = 0;
   long points_requested = 0;  ///< parameter points asked for (cache hits included)

@@ -4,6 +4,7 @@
 // linear model against (J^T J)^-1, and the SVD flag of an unidentifiable combination.
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -297,6 +298,50 @@ TEST(InverseFit, AThrowingPointObserverIsDroppedAndTheFitGoesOn) {
   EXPECT_EQ(r.observer_error, "disk full");
   EXPECT_GT(r.points, 3);
   EXPECT_NE(r.status, "failed");
+}
+
+TEST(InverseFit, AnInterruptEndsTheFitAtTheBestPointSoFarWithoutTheAnalysis) {
+  // As a SIGINT does through `drumcal fit`: the flag is set while the optimiser runs.
+  const auto model = make_analytic_model("drum_surrogate");
+  for (const char* opt : {"ceres_lm", "bobyqa"}) {
+    FitSpec spec = surrogate_spec({20, 42, 65}, opt);
+    const Targets targets = twin_targets(*model, spec, kTruth);
+    std::atomic<int> flag{0};
+    FitRunOptions ro;
+    ro.progress = false;
+    ro.interrupt = &flag;
+    ro.on_point = [&](const PointEvaluation& e) {
+      if (e.index == 12) flag.store(2);
+    };
+    const FitResult r = run_fit(spec, targets, *model, ro);
+    EXPECT_EQ(r.status, "stopped") << opt;
+    EXPECT_NE(r.message.find("stopped by signal 2"), std::string::npos) << r.message;
+    // Ceres finishes the Jacobian batch it is in (2n+1 = 9 points); BOBYQA stops at once.
+    EXPECT_LE(r.points, 13 + 9) << opt;
+    EXPECT_LE(r.misfit, r.initial_misfit) << opt;
+    ASSERT_TRUE(r.best);
+    EXPECT_EQ(r.misfit, r.best->misfit);
+    EXPECT_FALSE(r.ident.ok);
+    EXPECT_EQ(r.ident.message.rfind("skipped: stopped by signal 2", 0), 0u) << r.ident.message;
+  }
+}
+
+TEST(InverseFit, AWallTimeBudgetEndsTheRunsAndKeepsTheAnalysis) {
+  const auto model = make_analytic_model("drum_surrogate");
+  for (const char* opt : {"ceres_lm", "bobyqa"}) {
+    FitSpec spec = surrogate_spec({20, 42, 65}, opt);
+    spec.optimizer.max_wall_time_s = 1e-9;  // spent by the start point
+    const Targets targets = twin_targets(*model, spec, kTruth);
+    FitRunOptions ro;
+    ro.progress = false;
+    const FitResult r = run_fit(spec, targets, *model, ro);
+    EXPECT_EQ(r.status, "max_wall_time") << opt;
+    EXPECT_NE(r.message.find("wall-time budget reached"), std::string::npos) << r.message;
+    EXPECT_TRUE(r.ident.ok) << opt << ": " << r.ident.message;
+    // Without the budget the same fit runs 60-100 points; here only the start (plus Ceres' first
+    // Jacobian batch) and the 2n+1 points of the analysis.
+    EXPECT_LE(r.points, 1 + 9 + 9) << opt;
+  }
 }
 
 TEST(InverseFit, OptimumInsideTheFailureRegionEndsAtItsEdge) {

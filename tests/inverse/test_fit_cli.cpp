@@ -129,6 +129,19 @@ TEST(InverseFitCli, CompareWritesTableAndCurves) {
   fs::remove_all(d);
 }
 
+TEST(InverseFitCli, MaxWallTimeEndsTheFitWithItsStatus) {
+  const fs::path d = temp_dir("wall");
+  const CliRun r = run_cli("fit experiments/fits/surrogate_case06.toml --max-wall-time 1e-9 --quiet --out \"" +
+                               (d / "out").string() + "\"",
+                           d);
+  ASSERT_EQ(r.status, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("wall-time budget 1e-9 s"), std::string::npos) << r.out;
+  const auto j = nlohmann::json::parse(slurp(d / "out" / "fit.json"));
+  EXPECT_EQ(j["status"], "max_wall_time");
+  EXPECT_FALSE(j["covariance"].empty());  // the analysis still runs
+  fs::remove_all(d);
+}
+
 TEST(InverseFitCli, BadInputExitsWithStatusTwoAndAMessage) {
   const fs::path d = temp_dir("bad");
   std::string spec = slurp(kRoot + "/experiments/fits/surrogate_case06.toml");

@@ -201,6 +201,14 @@ TEST(InverseInputs, FitSpecParsesAndValidates) {
   e = bad("fd_step = 0.02", "fd_step = 0.02\nbounds_line_search = 1");
   EXPECT_NE(e.find("optimizer.bounds_line_search"), std::string::npos) << e;
   EXPECT_NE(e.find("true or false"), std::string::npos) << e;
+
+  EXPECT_DOUBLE_EQ(s.optimizer.max_wall_time_s, 0.0);  // no wall-time budget unless asked
+  std::string t = kSpecOk;
+  t.replace(t.find("fd_step = 0.02"), 14, "fd_step = 0.02\nmax_wall_time_s = 3600");
+  EXPECT_DOUBLE_EQ(parse_fit_spec(t, "f.toml", ".").optimizer.max_wall_time_s, 3600.0);
+  e = bad("fd_step = 0.02", "fd_step = 0.02\nmax_wall_time_s = -5");
+  EXPECT_NE(e.find("optimizer.max_wall_time_s"), std::string::npos) << e;
+  EXPECT_NE(e.find("is outside (0, "), std::string::npos) << e;
 }
 
 TEST(InverseInputs, BundledStudyFitSpecsParse) {
