@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <csignal>
 #include <memory>
 #include <cstdio>
 #include <limits>
@@ -189,8 +190,10 @@ FitResult run_fit(const FitSpec& spec_in, const Targets& targets, const ForwardM
       if (!told->exchange(true))
         std::fprintf(stderr, "\ndrumcal: signal %d: stopping once the running evaluations finish "
                              "(send it again to abort at once)\n", interrupt->load());
-      return {"stopped", "stopped by signal " + std::to_string(interrupt->load()) +
-                             " (the best point so far is the result)"};
+      const int sig = interrupt->load();
+      const std::string name = sig == SIGINT ? " (SIGINT)" : sig == SIGTERM ? " (SIGTERM)" : "";
+      return {"stopped", "signal " + std::to_string(sig) + name +
+                             ": the best point so far is the result"};
     }
     if (max_wall > 0 && engine.elapsed_s() >= max_wall)
       return {"max_wall_time", "wall-time budget reached (" + fmt(max_wall, 6) + " s)"};
@@ -301,7 +304,7 @@ FitResult run_fit(const FitSpec& spec_in, const Targets& targets, const ForwardM
     else
       res.ident = analyse_identifiability(engine, res.u, h, opt.svd_flag_ratio, spec.threads);
   }
-  progress.finish("best misfit " + fmt(res.misfit, 6));
+  progress.finish_at(static_cast<double>(engine.points()), "best misfit " + fmt(res.misfit, 6));
   res.history = engine.history();
   res.points = engine.points();
   res.case_solves = engine.case_solves();

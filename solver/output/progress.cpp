@@ -41,6 +41,11 @@ void ProgressLine::finish(const std::string& extra) {
   print(total_, extra, true);
 }
 
+void ProgressLine::finish_at(double done, const std::string& extra) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  print(done, extra, true);
+}
+
 void ProgressLine::print(double done, const std::string& extra, bool final_line) {
   if (!enabled_) return;
   const double el = elapsed_s();

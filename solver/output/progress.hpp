@@ -16,6 +16,9 @@ class ProgressLine {
   void update(double done, const std::string& extra = "");
   /// Print the final line and a newline.
   void finish(const std::string& extra = "");
+  /// Print the final line for work that ended at `done` units, short of its total (a fit that
+  /// converged or was stopped before its budget).
+  void finish_at(double done, const std::string& extra = "");
   /// Silence (for tests and library use).
   void set_enabled(bool on) { enabled_ = on; }
   double elapsed_s() const;

@@ -315,14 +315,14 @@ TEST(InverseFit, AnInterruptEndsTheFitAtTheBestPointSoFarWithoutTheAnalysis) {
     };
     const FitResult r = run_fit(spec, targets, *model, ro);
     EXPECT_EQ(r.status, "stopped") << opt;
-    EXPECT_NE(r.message.find("stopped by signal 2"), std::string::npos) << r.message;
+    EXPECT_EQ(r.message, "signal 2 (SIGINT): the best point so far is the result");
     // Ceres finishes the Jacobian batch it is in (2n+1 = 9 points); BOBYQA stops at once.
     EXPECT_LE(r.points, 13 + 9) << opt;
     EXPECT_LE(r.misfit, r.initial_misfit) << opt;
     ASSERT_TRUE(r.best);
     EXPECT_EQ(r.misfit, r.best->misfit);
     EXPECT_FALSE(r.ident.ok);
-    EXPECT_EQ(r.ident.message.rfind("skipped: stopped by signal 2", 0), 0u) << r.ident.message;
+    EXPECT_EQ(r.ident.message, "skipped: signal 2 (SIGINT): the best point so far is the result");
   }
 }
 
