@@ -1,6 +1,6 @@
 /// \file cmd_fidelity.cpp
 /// `drumcal fidelity SCENE [--set key=value]... [--rpm R] [--reference DIR]
-///  [--rung "NAME: key=value, key=value"]... [--out DIR] [--jobs N] [--resume] [--quiet]`
+///  [--rung "NAME: key=value, key=value"]... [--out DIR] [--jobs N] [--resume] [--noise KEY[=REL]] [--quiet]`
 ///
 /// The fidelity ladder (solver/fidelity/ladder.hpp): runs the reference (the scene as it is, or
 /// an existing `drumcal run` folder) and each rung (the scene plus the rung's overrides) as
@@ -22,7 +22,7 @@ namespace drumcal::app {
 
 void register_fidelity(CLI::App& app) {
   struct Opts {
-    std::string scene, reference, out = "out/fidelity";
+    std::string scene, reference, out = "out/fidelity", noise;
     std::vector<std::string> sets, rungs;
     double rpm = 0.0;
     int jobs = 1;
@@ -46,6 +46,10 @@ void register_fidelity(CLI::App& app) {
                   "transport, steady mode)");
   cmd->add_option("--out", o->out, "output folder (default: out/fidelity)");
   cmd->add_option("--jobs", o->jobs, "runs at a time (threads)")->check(CLI::PositiveNumber);
+  cmd->add_option("--noise", o->noise,
+                  "noise probe KEY[=REL]: repeat every run with the float scene key KEY multiplied by "
+                  "(1 + REL) (default REL 1e-9) and report how far the outputs move (noise_angle_deg, "
+                  "noise_profile_rms_m_s)");
   cmd->add_flag("--quiet", o->quiet, "no progress line");
   cmd->add_flag("--resume", o->resume,
                 "reuse the finished runs of an earlier ladder in DIR/runs/ whose resolved scene is the "
@@ -70,6 +74,20 @@ void register_fidelity(CLI::App& app) {
     spec.jobs = o->jobs;
     spec.progress = !o->quiet;
     spec.resume = o->resume;
+    if (!o->noise.empty()) {
+      const auto eq = o->noise.find('=');
+      spec.noise_key = o->noise.substr(0, eq);
+      if (eq != std::string::npos) {
+        const std::string v = o->noise.substr(eq + 1);
+        try {
+          size_t used = 0;
+          spec.noise_rel = std::stod(v, &used);
+          if (used != v.size()) throw std::invalid_argument(v);
+        } catch (const std::exception&) {
+          throw InputError("--noise " + o->noise + ": REL must be a number in [0, 0.5]");
+        }
+      }
+    }
     const Ladder lad = run_fidelity_ladder(spec);  // InputError before anything runs
     write_ladder_outputs(spec.out_dir, lad);
     std::cout << "reference: " << lad.reference_source;

@@ -21,6 +21,7 @@
 #include "output/progress.hpp"
 #include "scene/input_error.hpp"
 #include "scene/scene_io.hpp"
+#include "scene/schema.hpp"
 
 namespace drumcal {
 
@@ -123,7 +124,24 @@ bool same_run(const std::string& dir, const Scene& scene) {
 struct Task {
   Scene scene;
   LadderRow row;  ///< name, overrides, output_dir, is_reference filled in
+  long noise_of = -1;  ///< index of the task whose noise probe this is (-1: a row of the table)
 };
+
+/// The scene with the float key `key` multiplied by (1 + rel) (InputError naming --noise).
+Scene perturbed(const Scene& scene, const std::string& key, double rel) {
+  const KeyInfo* k = find_key(key);
+  if (!k)
+    throw InputError("--noise " + key + ": not a scene key (did you mean '" + nearest_key(key) + "'?)");
+  if (k->type != KeyType::kFloat)
+    throw InputError("--noise " + key + ": a " + std::string(k->type_name()) +
+                     " key; the noise probe needs a float key");
+  if (!(rel >= 0.0 && rel <= 0.5))
+    throw InputError("--noise " + key + "=" + fmt_g(rel) + ": the relative change must be in [0, 0.5]");
+  Scene s = scene;
+  const double file_value = *k->f(s) / k->to_si;
+  apply_parameter(s, key, file_value * (1.0 + rel), "--noise " + key);
+  return s;
+}
 
 }  // namespace
 
@@ -376,10 +394,23 @@ Ladder run_fidelity_ladder(const LadderSpec& spec) {
                          fmt_g(base.numerics.average_revolutions) + " averaged").c_str());
     lad.reference_source = src;
   }
-  ensure_writable_directory(spec.out_dir);
   const size_t first = spec.reference_dir.empty() ? 0 : 1;  // folder index of tasks[0]
   for (size_t k = 0; k < tasks.size(); ++k)
     tasks[k].row.output_dir = (fs::path(spec.out_dir) / "runs" / run_folder(k + first, tasks[k].row.name)).string();
+  lad.noise_key = spec.noise_key;
+  lad.noise_rel = spec.noise_rel;
+  if (!spec.noise_key.empty()) {
+    const size_t n_rows = tasks.size();
+    for (size_t k = 0; k < n_rows; ++k) {
+      Task t;
+      t.scene = perturbed(tasks[k].scene, spec.noise_key, spec.noise_rel);  // InputError
+      t.row.name = tasks[k].row.name + " (noise)";
+      t.row.output_dir = tasks[k].row.output_dir + "-noise";
+      t.noise_of = static_cast<long>(k);
+      tasks.push_back(std::move(t));
+    }
+  }
+  ensure_writable_directory(spec.out_dir);
 
   // 2. Run, up to spec.jobs at a time; each run is independent (its own Scene and solver).
   ProgressLine progress("fidelity", static_cast<double>(tasks.size()), "runs", 0.0);
@@ -437,7 +468,20 @@ Ladder run_fidelity_ladder(const LadderSpec& spec) {
   progress.finish(last_extra);
   lad.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
-  // 3. The table: reference first, then the rungs in ladder order.
+  // 3. The noise probes into their rows, then the table: reference first, then the rungs.
+  for (size_t k = 0; k < tasks.size(); ++k) {
+    if (tasks[k].noise_of < 0) continue;
+    LadderRow& row = done_rows[static_cast<size_t>(tasks[k].noise_of)];
+    const LadderRow& probe = done_rows[k];
+    row.noise_status = probe.status;
+    if (row.angle_deg && probe.angle_deg) row.noise_angle_deg = std::abs(*probe.angle_deg - *row.angle_deg);
+    if (row.status == "ok" && probe.status == "ok")
+      row.noise_profile_rms_m_s = profile_rms_difference(probe.profile, row.profile);
+  }
+  std::vector<LadderRow> rows_only;
+  for (size_t k = 0; k < tasks.size(); ++k)
+    if (tasks[k].noise_of < 0) rows_only.push_back(std::move(done_rows[k]));
+  done_rows = std::move(rows_only);
   if (spec.reference_dir.empty()) {
     lad.reference = done_rows.front();
   } else {
@@ -457,7 +501,7 @@ bool write_ladder_outputs(const std::string& out_dir, const Ladder& lad) {
   write_file_atomically((dir / "ladder.csv").string(), [&](std::ostream& o) {
     o << "rung,role,overrides,status,reason,mode,mode_reason,wall_time_s,cells,steps,"
          "angle_of_repose_deg,angle_error_deg,profile_rms_m_s,active_layer_m,active_layer_error_m,pareto,"
-         "steadiness,reused,output_dir\n";
+         "steadiness,reused,output_dir,noise_angle_deg,noise_profile_rms_m_s,noise_status\n";
     for (const auto& r : lad.rows)
       o << csv_field(r.name) << ',' << (r.is_reference ? "reference" : "rung") << ','
         << csv_field(join(r.overrides, " ")) << ',' << r.status << ',' << csv_field(r.reason) << ','
@@ -466,7 +510,8 @@ bool write_ladder_outputs(const std::string& out_dir, const Ladder& lad) {
         << csv_opt(r.profile_rms_m_s) << ',' << csv_opt(r.active_layer_m) << ','
         << csv_opt(r.active_layer_error_m) << ',' << (r.pareto ? "true" : "false") << ','
         << csv_field(r.steadiness) << ',' << (r.reused ? "true" : "false") << ',' << csv_field(r.output_dir)
-        << '\n';
+        << ',' << csv_opt(r.noise_angle_deg) << ',' << csv_opt(r.noise_profile_rms_m_s) << ','
+        << csv_field(r.noise_status) << '\n';
   });
 
   nlohmann::json j;
@@ -488,7 +533,11 @@ bool write_ladder_outputs(const std::string& out_dir, const Ladder& lad) {
       {"profile_rms_m_s", "RMS of u_t(rung) - u_t(reference) on the reference's valid r/R points, the rung's "
                           "valid profile linearly interpolated (no extrapolation) [m/s]"},
       {"active_layer_error_m", "|active layer thickness of the rung - of the reference| [m]"},
-      {"pareto", "not dominated in (wall_time_s, angle_error_deg, profile_rms_m_s) by another row with all three"}};
+      {"pareto", "not dominated in (wall_time_s, angle_error_deg, profile_rms_m_s) by another row with all three"},
+      {"noise_angle_deg", "|angle of repose of the run with noise.key * (1 + noise.rel) - of the run| [deg]"},
+      {"noise_profile_rms_m_s", "profile RMS difference of those two runs [m/s]"}};
+  j["noise"] = lad.noise_key.empty() ? nlohmann::json(nullptr)
+                                     : nlohmann::json{{"key", lad.noise_key}, {"rel", lad.noise_rel}};
   nlohmann::json rows = nlohmann::json::array(), front = nlohmann::json::array();
   for (const auto& r : lad.rows) {
     rows.push_back({{"rung", r.name},
@@ -509,7 +558,10 @@ bool write_ladder_outputs(const std::string& out_dir, const Ladder& lad) {
                     {"active_layer_error_m", json_opt(r.active_layer_error_m)},
                     {"pareto", r.pareto},
                     {"reused", r.reused},
-                    {"output_dir", r.output_dir}});
+                    {"output_dir", r.output_dir},
+                    {"noise_angle_deg", json_opt(r.noise_angle_deg)},
+                    {"noise_profile_rms_m_s", json_opt(r.noise_profile_rms_m_s)},
+                    {"noise_status", r.noise_status}});
     if (r.pareto) front.push_back(r.name);
   }
   j["rungs"] = rows;
@@ -569,15 +621,22 @@ std::string ladder_markdown(const Ladder& lad) {
   auto opt = [](const std::optional<double>& v, int prec, double scale = 1.0) {
     return v ? fmt(*v * scale, prec) : std::string("-");
   };
+  const bool noise = !lad.noise_key.empty();
   std::ostringstream o;
   o << "| rung | status | mode | wall [s] | cells | angle [deg] | angle error [deg] | profile RMS [m/s] "
-       "| active layer error [mm] | Pareto |\n"
-    << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
-  for (const LadderRow* r : rows)
+       "| active layer error [mm] | Pareto |"
+    << (noise ? " noise angle [deg] | noise profile RMS [m/s] |" : "") << "\n"
+    << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |" << (noise ? " --- | --- |" : "") << "\n";
+  for (const LadderRow* r : rows) {
     o << "| " << r->name << " | " << r->status << " | " << (r->mode.empty() ? "-" : r->mode) << " | "
       << fmt(r->wall_time_s, 1) << " | " << r->cells << " | " << opt(r->angle_deg, 2) << " | "
       << opt(r->angle_error_deg, 2) << " | " << opt(r->profile_rms_m_s, 4) << " | "
-      << opt(r->active_layer_error_m, 2, 1e3) << " | " << (r->pareto ? "yes" : "") << " |\n";
+      << opt(r->active_layer_error_m, 2, 1e3) << " | " << (r->pareto ? "yes" : "") << " |";
+    if (noise) o << " " << opt(r->noise_angle_deg, 3) << " | " << opt(r->noise_profile_rms_m_s, 4) << " |";
+    o << "\n";
+  }
+  if (noise)
+    o << "\nnoise: each run repeated with " << lad.noise_key << " x (1 + " << fmt_g(lad.noise_rel) << ")\n";
   return o.str();
 }
 

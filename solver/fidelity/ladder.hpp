@@ -18,6 +18,13 @@
 ///  - Pareto front: the rungs (reference included) with all three of wall time, angle error and
 ///    profile RMS defined that no other such rung dominates (at most as large in all three and
 ///    smaller in one).
+///  - Noise probe (LadderSpec::noise_key): every run is repeated with one float scene key
+///    multiplied by (1 + noise_rel), into <run folder>-noise/, and the row gets
+///      noise angle        |theta(key (1 + rel)) - theta(key)| [deg],
+///      noise profile RMS  the profile RMS difference (definition above) of the two runs [m/s].
+///    A change far below any physical effect (1e-9) measures how much a run amplifies round-off
+///    (an unsteady bed, a state on the edge of two branches); a finite one (1e-3) adds the true
+///    slope, so compare it with the error of the rung. rel = 0 checks that a run is deterministic.
 /// A failed rung stays in the table with its reason; it never stops the ladder.
 #include <optional>
 #include <string>
@@ -78,6 +85,8 @@ struct LadderRow {
   std::optional<double> angle_deg, active_layer_m;
   std::vector<LadderProfilePoint> profile;
   std::optional<double> angle_error_deg, profile_rms_m_s, active_layer_error_m;
+  std::optional<double> noise_angle_deg, noise_profile_rms_m_s;  ///< noise probe (if on and both ran)
+  std::string noise_status;             ///< the probe run's status ("" when the probe is off)
   bool pareto = false;
   bool reused = false;                  ///< read from an earlier ladder's run folder (--resume)
 };
@@ -107,6 +116,10 @@ struct LadderSpec {
   /// scene.resolved.toml equal to this run's resolved scene, instead of running it again (a
   /// killed or extended ladder continues where it stopped; the row keeps the earlier wall time).
   bool resume = false;
+  /// Noise probe (definition above): a float scene key, or empty for none. Not applied to a
+  /// reference read from a folder (its scene is not re-run).
+  std::string noise_key;
+  double noise_rel = 1e-9;  ///< in [0, 0.5]
 };
 
 struct Ladder {
@@ -117,6 +130,8 @@ struct Ladder {
   LadderRow reference;
   std::vector<LadderRow> rows;          ///< reference first, then the rungs in ladder order
   double wall_time_s = 0.0;             ///< of the whole ladder
+  std::string noise_key;                ///< as in the spec (empty: no noise probe)
+  double noise_rel = 0.0;
 };
 
 /// Checks every rung's scene (InputError naming the `--rung` text and the key, before anything

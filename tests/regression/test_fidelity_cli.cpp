@@ -203,5 +203,50 @@ TEST(FidelityCli, BadInputNamesTheArgumentAndExitsBeforeRunning) {
     EXPECT_EQ(c.code, 2);
     EXPECT_NE(c.err.find("already used"), std::string::npos) << c.err;
   }
+  {  // noise probe: not a scene key, not a float key, a change out of range
+    Cli c = fidelity(kScene + kTiny + " --rung 'short: numerics.end_time_s=0.15'" + " --noise wall.specularty --out " + out.string());
+    EXPECT_EQ(c.code, 2);
+    EXPECT_NE(c.err.find("--noise wall.specularty: not a scene key"), std::string::npos) << c.err;
+    EXPECT_NE(c.err.find("wall.specularity"), std::string::npos) << "no nearest key: " << c.err;
+    c = fidelity(kScene + kTiny + " --rung 'short: numerics.end_time_s=0.15'" + " --noise numerics.auto_steady --out " + out.string());
+    EXPECT_EQ(c.code, 2);
+    EXPECT_NE(c.err.find("needs a float key"), std::string::npos) << c.err;
+    c = fidelity(kScene + kTiny + " --rung 'short: numerics.end_time_s=0.15'" + " --noise wall.specularity=0.9 --out " + out.string());
+    EXPECT_EQ(c.code, 2);
+    EXPECT_NE(c.err.find("must be in [0, 0.5]"), std::string::npos) << c.err;
+    c = fidelity(kScene + kTiny + " --rung 'short: numerics.end_time_s=0.15'" + " --noise wall.specularity=abc --out " + out.string());
+    EXPECT_EQ(c.code, 2);
+    EXPECT_NE(c.err.find("REL must be a number"), std::string::npos) << c.err;
+  }
   EXPECT_FALSE(fs::exists(out)) << "bad input must stop before anything is written";
+}
+
+TEST(FidelityCli, NoiseProbeRepeatsEachRunAndReportsHowFarItsOutputsMove) {
+  const fs::path out = fs::temp_directory_path() / ("drumcal_test_fidelity_noise_" + std::to_string(::getpid()));
+  fs::remove_all(out);
+  const std::string rung = " --rung 'short: numerics.end_time_s=0.15'";
+  // REL = 0: the same scene twice. The solver is deterministic, so both noises are exactly 0.
+  Cli c = fidelity(kScene + kTiny + rung + " --noise wall.specularity=0 --quiet --out " + out.string());
+  ASSERT_EQ(c.code, 0) << c.out << c.err;
+  EXPECT_NE(c.out.find("noise angle [deg]"), std::string::npos) << c.out;
+  auto j = nlohmann::json::parse(slurp(out / "ladder.json"));
+  EXPECT_EQ(j["noise"]["key"], "wall.specularity");
+  ASSERT_EQ(j["rungs"].size(), 2u);  // the probes are not rows of their own
+  for (const auto& r : j["rungs"]) {
+    ASSERT_TRUE(r["noise_angle_deg"].is_number()) << r;
+    EXPECT_EQ(r["noise_angle_deg"].get<double>(), 0.0) << r["rung"];
+    EXPECT_EQ(r["noise_profile_rms_m_s"].get<double>(), 0.0) << r["rung"];
+    EXPECT_EQ(r["noise_status"], "ok");
+    EXPECT_TRUE(fs::exists(r["output_dir"].get<std::string>() + "-noise/result.json")) << r["rung"];
+  }
+  // A finite change of the wall friction angle (30 -> 30.3 deg) moves the angle of repose.
+  c = fidelity(kScene + kTiny + rung + " --noise wall.friction_angle_deg=0.01 --quiet --out " + out.string());
+  ASSERT_EQ(c.code, 0) << c.out << c.err;
+  j = nlohmann::json::parse(slurp(out / "ladder.json"));
+  const auto* ref = row_named(j["rungs"], "reference");
+  ASSERT_NE(ref, nullptr);
+  EXPECT_GT((*ref)["noise_angle_deg"].get<double>(), 0.0);
+  EXPECT_NE(slurp(out / "ladder.csv").find(",noise_angle_deg,noise_profile_rms_m_s,noise_status"),
+            std::string::npos);
+  fs::remove_all(out);
 }
