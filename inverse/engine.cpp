@@ -410,6 +410,8 @@ Engine::Jacobian Engine::jacobian(const std::vector<double>& u, double h, const 
     }
     if (xa - xb <= 0) {
       ++jac.failed_columns;
+      jac.failed_column_index.push_back(static_cast<int>(j));
+      jac.failed_column_reason.push_back(!a->ok ? a->reason : b->reason);
       continue;
     }
     if (xa == u[j] || xb == u[j]) ++jac.one_sided_columns;

@@ -100,6 +100,8 @@ class Engine {
     Eigen::VectorXd r;
     int one_sided_columns = 0;
     int failed_columns = 0;  ///< columns set to zero because both sides failed
+    std::vector<int> failed_column_index;      ///< which ones
+    std::vector<std::string> failed_column_reason;  ///< the reason of one of its failed points
   };
   Jacobian jacobian(const std::vector<double>& u, double h, const std::string& stage,
                     int threads = 0);

@@ -4,9 +4,9 @@
 #include <atomic>
 #include <cmath>
 #include <csignal>
-#include <memory>
 #include <cstdio>
 #include <limits>
+#include <memory>
 #include <numeric>
 #include <random>
 #include <sstream>
@@ -53,6 +53,41 @@ std::vector<std::vector<double>> multistart_design(size_t n, size_t count, const
 }
 
 Identifiability identifiability_from_jacobian(const ParameterSpace& space,
+                                              const std::vector<double>& u,
+                                              const Eigen::MatrixXd& J, const Eigen::VectorXd& r,
+                                              double flag_ratio) {
+  return identifiability_from_jacobian(space.parameters(), u, J, r, flag_ratio);
+}
+
+Identifiability expand_identifiability(const Identifiability& k, const std::vector<Eigen::Index>& known,
+                                       Eigen::Index n) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  Identifiability id = k;
+  const Eigen::Index nk = static_cast<Eigen::Index>(known.size());
+  auto full = [&](const Eigen::MatrixXd& m) {
+    Eigen::MatrixXd f = Eigen::MatrixXd::Constant(n, n, nan);
+    for (Eigen::Index a = 0; a < nk; ++a)
+      for (Eigen::Index b = 0; b < nk; ++b) f(known[a], known[b]) = m(a, b);
+    return f;
+  };
+  id.covariance_scaled = full(k.covariance_scaled);
+  id.covariance = full(k.covariance);
+  id.correlation = full(k.correlation);
+  id.std = Eigen::VectorXd::Constant(n, nan);
+  id.poorly_determined_parameter.assign(static_cast<size_t>(n), false);
+  for (Eigen::Index a = 0; a < nk; ++a) {
+    id.std(known[a]) = k.std(a);
+    id.poorly_determined_parameter[static_cast<size_t>(known[a])] = k.poorly_determined_parameter[static_cast<size_t>(a)];
+  }
+  for (auto& c : id.combinations) {
+    std::vector<double> v(static_cast<size_t>(n), 0.0);
+    for (Eigen::Index a = 0; a < nk; ++a) v[static_cast<size_t>(known[a])] = c.vector[static_cast<size_t>(a)];
+    c.vector = v;
+  }
+  return id;
+}
+
+Identifiability identifiability_from_jacobian(const std::vector<FitParameter>& space,
                                               const std::vector<double>& u,
                                               const Eigen::MatrixXd& J, const Eigen::VectorXd& r,
                                               double flag_ratio) {
@@ -163,12 +198,45 @@ Identifiability analyse_identifiability(Engine& engine, const std::vector<double
     id.message = "Jacobian at the optimum failed: " + jac.reason;
     return id;
   }
-  Identifiability id = identifiability_from_jacobian(engine.space(), u, jac.J, jac.r, flag_ratio);
+  const ParameterSpace& space = engine.space();
+  const Eigen::Index n = jac.J.cols();
+  std::vector<bool> unknown(static_cast<size_t>(n), false);
+  for (int j : jac.failed_column_index) unknown[static_cast<size_t>(j)] = true;
+  std::vector<Eigen::Index> known;
+  for (Eigen::Index j = 0; j < n; ++j)
+    if (!unknown[static_cast<size_t>(j)]) known.push_back(j);
+  if (known.empty()) {
+    Identifiability id;
+    id.message = "every Jacobian column failed at the optimum (e.g. " + jac.failed_column_reason.front() + ")";
+    id.failed_columns = jac.failed_columns;
+    return id;
+  }
+  Identifiability id;
+  if (jac.failed_column_index.empty()) {
+    id = identifiability_from_jacobian(space, u, jac.J, jac.r, flag_ratio);
+    id.unknown_parameter = unknown;
+  } else {
+    // The analysis of the measured columns only, expanded back to every parameter.
+    std::vector<FitParameter> kp;
+    std::vector<double> ku;
+    Eigen::MatrixXd kJ(jac.J.rows(), static_cast<Eigen::Index>(known.size()));
+    for (size_t k = 0; k < known.size(); ++k) {
+      kp.push_back(space[static_cast<size_t>(known[k])]);
+      ku.push_back(u[static_cast<size_t>(known[k])]);
+      kJ.col(static_cast<Eigen::Index>(k)) = jac.J.col(known[k]);
+    }
+    const Identifiability kid = identifiability_from_jacobian(kp, ku, kJ, jac.r, flag_ratio);
+    id = expand_identifiability(kid, known, n);
+    id.jacobian = jac.J;
+    id.unknown_parameter = unknown;
+    for (size_t f = 0; f < jac.failed_column_index.size(); ++f)
+      id.flags.push_back("SENSITIVITY UNKNOWN: both finite-difference points of " +
+                         space[static_cast<size_t>(jac.failed_column_index[f])].label() +
+                         " failed (" + jac.failed_column_reason[f] +
+                         "), so the analysis leaves it out; its standard deviation is unknown.");
+  }
   id.one_sided_columns = jac.one_sided_columns;
   id.failed_columns = jac.failed_columns;
-  if (jac.failed_columns > 0)
-    id.flags.push_back(std::to_string(jac.failed_columns) +
-                       " Jacobian column(s) set to zero: both finite-difference points failed.");
   return id;
 }
 

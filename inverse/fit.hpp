@@ -48,6 +48,10 @@ struct Identifiability {
   std::string covariance_method;
   bool rank_deficient = false;
   std::vector<bool> poorly_determined_parameter;  ///< weight > 0.3 in a flagged combination
+  /// True where both finite-difference points of the column failed: the parameter's sensitivity
+  /// is unknown, so the analysis leaves it out (its std, covariance and correlation are NaN and
+  /// its entries in the combinations 0). A zero column would have called it NOT DETERMINED.
+  std::vector<bool> unknown_parameter;
   std::vector<std::string> flags;  ///< plain-language findings
   int one_sided_columns = 0, failed_columns = 0;
   int dof = 0;
@@ -59,6 +63,15 @@ Identifiability identifiability_from_jacobian(const ParameterSpace& space,
                                               const std::vector<double>& u,
                                               const Eigen::MatrixXd& J, const Eigen::VectorXd& r,
                                               double flag_ratio);
+/// The same for the parameters given (J's columns, in order).
+Identifiability identifiability_from_jacobian(const std::vector<FitParameter>& parameters,
+                                              const std::vector<double>& u,
+                                              const Eigen::MatrixXd& J, const Eigen::VectorXd& r,
+                                              double flag_ratio);
+/// The analysis `k` of the parameters `known` (indices among n) expanded to all n: NaN standard
+/// deviation, covariance and correlation for the others, and 0 in the combinations.
+Identifiability expand_identifiability(const Identifiability& k, const std::vector<Eigen::Index>& known,
+                                       Eigen::Index n);
 
 /// Central-difference Jacobian through the engine at u, then identifiability_from_jacobian.
 Identifiability analyse_identifiability(Engine& engine, const std::vector<double>& u, double h,

@@ -159,6 +159,8 @@ std::string fit_json_text(const FitResult& r, const FitSpec& spec, const Targets
     e["scaled_value"] = num(r.u.at(i));
     e["poorly_determined"] =
         r.ident.ok && i < r.ident.poorly_determined_parameter.size() && r.ident.poorly_determined_parameter[i];
+    e["sensitivity_unknown"] =
+        r.ident.ok && i < r.ident.unknown_parameter.size() && r.ident.unknown_parameter[i];
     params.push_back(e);
   }
   j["parameters"] = params;
@@ -424,7 +426,8 @@ std::string brief_report(const FitResult& r, const FitSpec& spec) {
   os << line;
   for (size_t i = 0; i < r.parameters.size(); ++i) {
     const auto& p = r.parameters[i];
-    const std::string sd = r.ident.ok ? g(r.ident.std(static_cast<Eigen::Index>(i)), 4) : "-";
+    const bool unknown = r.ident.ok && i < r.ident.unknown_parameter.size() && r.ident.unknown_parameter[i];
+    const std::string sd = !r.ident.ok ? "-" : unknown ? "unknown" : g(r.ident.std(static_cast<Eigen::Index>(i)), 4);
     const bool poor = r.ident.ok && r.ident.poorly_determined_parameter[i];
     std::snprintf(line, sizeof line, "  %-30s %7s %14s %12s   [%s, %s] %s%s\n", p.key.c_str(),
                   p.rpm ? g(*p.rpm).c_str() : "all", g(r.x[i], 6).c_str(), sd.c_str(),

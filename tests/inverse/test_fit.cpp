@@ -519,6 +519,69 @@ TEST(InverseFit, SvdFlagsAnExactlyUnidentifiableCombination) {
   for (const auto& c : {id.combinations[0], id.combinations[1]}) EXPECT_FALSE(c.poorly_determined);
 }
 
+/// The linear model, failing wherever lin.c is not exactly 0.5 (its start value).
+class FailsOffC final : public ForwardModel {
+ public:
+  CaseResult evaluate_case(const Case& c, const Fidelity& f) const override {
+    if (c.parameters.at("lin.c") != 0.5) {
+      CaseResult r;
+      r.rpm = c.rpm;
+      r.reason = "test failure: lin.c moved";
+      return r;
+    }
+    return inner_.evaluate_case(c, f);
+  }
+  std::vector<std::string> parameter_keys() const override { return inner_.parameter_keys(); }
+  std::string name() const override { return "linear, failing off c = 0.5 (test model)"; }
+
+ private:
+  LinearModel inner_;
+};
+
+TEST(InverseFit, AColumnWhoseBothPointsFailIsUnknownNotUndetermined) {
+  FailsOffC model;
+  FitSpec spec = linear_spec();
+  const Targets targets = linear_targets(spec.speeds);
+  ParameterSpace space(spec);
+  Engine engine(model, spec.fidelity, targets, spec, space, 1);
+  const auto id = analyse_identifiability(engine, space.start_scaled(), 0.01, 1e-3, 1);
+  ASSERT_TRUE(id.ok) << id.message;
+  EXPECT_EQ(id.failed_columns, 1);
+  ASSERT_EQ(id.unknown_parameter.size(), 3u);
+  EXPECT_FALSE(id.unknown_parameter[0]);
+  EXPECT_FALSE(id.unknown_parameter[1]);
+  EXPECT_TRUE(id.unknown_parameter[2]);
+  EXPECT_TRUE(std::isnan(id.std(2)));
+  EXPECT_TRUE(std::isnan(id.correlation(0, 2)));
+  EXPECT_FALSE(id.rank_deficient);  // a zero column would have made it NOT DETERMINED
+  for (const auto& c : id.combinations) {
+    EXPECT_FALSE(c.poorly_determined);
+    EXPECT_EQ(c.vector[2], 0.0);
+  }
+  // The measured parameters: (J_ab^T J_ab)^-1 of the analytic Jacobian's columns a and b.
+  Eigen::MatrixXd J(10, 2);
+  int row = 0;
+  for (double rpm : spec.speeds) {
+    const double s = rpm / 20;
+    J.row(row++) << 3 / 0.7, -1 / 0.7;
+    const double sig[4] = {0.1, 0.2, 0.05, 0.3};
+    for (int i = 0; i < 4; ++i) {
+      const double x = 0.25 * (i + 1);
+      J.row(row++) << x / sig[i], s * x * x / sig[i];
+    }
+  }
+  const Eigen::MatrixXd expected = (J.transpose() * J).inverse();
+  for (int i = 0; i < 2; ++i) EXPECT_NEAR(id.std(i), std::sqrt(expected(i, i)), 1e-6 * std::sqrt(expected(i, i)));
+  EXPECT_EQ(id.dof, 8);  // 10 residuals, 2 measured parameters
+  bool flagged = false;
+  for (const auto& f : id.flags)
+    flagged = flagged || (f.find("SENSITIVITY UNKNOWN: both finite-difference points of lin.c failed") !=
+                              std::string::npos &&
+                          f.find("test failure: lin.c moved") != std::string::npos);
+  EXPECT_TRUE(flagged);
+  for (const auto& f : id.flags) EXPECT_EQ(f.find("NOT DETERMINED"), std::string::npos) << f;
+}
+
 TEST(InverseFit, SurrogatePhiDeltaTradeOffShowsAtOneSpeedAndBreaksWithThree) {
   const auto model = make_analytic_model("drum_surrogate");
   for (int nspeeds : {1, 3}) {
