@@ -113,15 +113,18 @@ RunResult run_transient(const Scene& scene, const RunOptions& options) {
   TwoFluidSolver solver(scene);
   const DrumMesh& mesh = solver.mesh();
   res.cells = mesh.num_cells();
-  initialise_run(solver, scene, options);
+  const bool warm = initialise_run(solver, scene, options);
   const double v0 = solver.solids_volume();
   const double t_end = scene_end_time(scene);
   const double period = scene_period(scene);
   const double t_avg0 = std::max(0.0, t_end - scene.numerics.average_revolutions * period);
   const double omega = scene.operation.omega();
   const auto& num = scene.numerics;
-  const double dt_base = num.dt_s, dt_min = num.dt_s / 64.0;
-  double dt = dt_base;
+  const double dt_base = num.dt_s;
+  // A warm start begins with the ramp of numerics.warm_start_dt_fraction (the controller below
+  // doubles dt every 5 accepted steps); the halving limit is 1/64 of the step it starts from.
+  double dt = warm ? dt_base * num.warm_start_dt_fraction : dt_base;
+  const double dt_min = dt / 64.0;
   int good_steps = 0;
 
   FlowField sum;

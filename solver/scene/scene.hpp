@@ -149,6 +149,11 @@ struct NumericsSpec {
   int steady_anderson_depth = 8;   ///< numerics.steady_anderson_depth: Anderson memory m
   double steady_anderson_damping = 1.0;  ///< numerics.steady_anderson_damping: beta (1 = undamped)
   double steady_pseudo_dt_s = 0.0; ///< numerics.steady_pseudo_dt_s: step of the map (0 = numerics.dt_s)
+  /// numerics.warm_start_dt_fraction: a warm-started transient run begins at this fraction of dt_s
+  /// and doubles it after every 5 accepted steps (the step controller's ramp) up to dt_s. 1 = no
+  /// ramp. Why: on case 05 at k_hi 2 s, phi 1, 5 mm, 20 rpm the first step from the last field of
+  /// a run that itself took 1e-3 s steps failed down to dt_s / 64 and needed about 4e-6 s.
+  double warm_start_dt_fraction = 1.0 / 256.0;
   double steady_spinup_revolutions = 0.1;  ///< numerics.steady_spinup_revolutions: plain steps before acceleration (cold start)
   /// numerics.steady_stress_stabilisation: beta in the steady map (4 lowered the map's per-step
   /// residual floor ~3x at 10 mm; the steady state does not depend on it)

@@ -266,6 +266,10 @@ std::vector<KeyInfo> build_keys() {
                         DRUMCAL_MEMBER(numerics.steady_stress_stabilisation), "-", Range{0.0, false, 100.0, false},
                         "steady mode: numerics.stress_stabilisation used in the pseudo-time map (the steady "
                         "state does not depend on it)"));
+  k.push_back(float_key("numerics.warm_start_dt_fraction", DRUMCAL_MEMBER(numerics.warm_start_dt_fraction), "-",
+                        Range{0.0, true, 1.0, false},
+                        "a warm-started transient run begins at this fraction of numerics.dt_s and doubles "
+                        "it every 5 accepted steps up to dt_s (1 = no ramp)"));
   k.push_back(float_key("numerics.steady_spinup_revolutions",
                         DRUMCAL_MEMBER(numerics.steady_spinup_revolutions), "-", Range{0.0, false, 100.0, false},
                         "steady mode, cold start: plain pseudo-time steps (revolutions) before the "

@@ -58,7 +58,7 @@ cold_overrides = ["numerics.revolutions=0.5"]
   EXPECT_EQ(fs.fidelity.cold_overrides[0].second, "0.5");
 
   // The drum: a cold case runs the cold length (0.5 rev at 65 rpm and dt 1e-3 s: 462 steps), a
-  // case warm-started from it the shorter common length (0.25 rev: 231 steps).
+  // case warm-started from it the shorter common length (0.25 rev).
   const auto model = twin_model();
   Fidelity f{"cold test",
              {{"numerics.cell_size_m", "0.01"}, {"numerics.auto_steady", "false"},
@@ -73,7 +73,15 @@ cold_overrides = ["numerics.revolutions=0.5"]
   const CaseResult warm = model->evaluate_case(c, f);
   ASSERT_TRUE(warm.ok) << warm.reason;
   EXPECT_NEAR(static_cast<double>(cold.steps), 462.0, 2.0);
-  EXPECT_NEAR(static_cast<double>(warm.steps), 231.0, 2.0);
+  // The warm start's dt ramp (numerics.warm_start_dt_fraction, default 1/256): 8 levels of 5
+  // steps (dt/256 .. dt/2) cover 5 (1 - 1/256) dt = 4.98 dt, then 227 full steps: 267 in all.
+  EXPECT_NEAR(static_cast<double>(warm.steps), 267.0, 2.0);
+  // Its limit, fraction 1: no ramp, the plain 231 steps of 0.25 rev.
+  Fidelity no_ramp = f;
+  no_ramp.overrides.push_back({"numerics.warm_start_dt_fraction", "1"});
+  const CaseResult warm1 = model->evaluate_case(c, no_ramp);
+  ASSERT_TRUE(warm1.ok) << warm1.reason;
+  EXPECT_NEAR(static_cast<double>(warm1.steps), 231.0, 2.0);
 }
 
 TEST(InverseDrumTwin, TargetsAreBitIdenticalAtTheTruthWithColdStarts) {
