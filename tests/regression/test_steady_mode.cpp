@@ -7,10 +7,13 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <algorithm>
 #include <cstdio>
+#include <optional>
 #include <string>
 
 #include "core/simulation.hpp"
+#include "fidelity/ladder.hpp"
 #include "scene/scene_io.hpp"
 
 using namespace drumcal;
@@ -103,4 +106,41 @@ TEST(SteadyMode, StressStabilisationAndThetaBlendLowerTheMapsResidualFloor) {
   const double sharp = floor_of({"numerics.steady_stress_stabilisation=0"});
   const double smooth = floor_of({"numerics.regularisation.theta_dilute_blend=2", "numerics.steady_stress_stabilisation=4"});
   EXPECT_LT(smooth, 0.5 * sharp) << "sharp " << sharp << ", smooth " << smooth;
+}
+
+// Issue 4, "What it must show", on a coarse grid: the steady route (numerics.mode = steady with
+// its defaults) against the transient time average of the same scene on the same grid: angle of
+// repose within 0.3 deg, profile RMS difference within 5 % of the profile's peak |u_t|. On this
+// drum KINSOL does not converge (README "Steady mode"), so the route is the fallback from the best
+// iterate; the criteria hold for whichever mode the run reports. The 5 mm comparison of cases 05
+// and 06 at 20, 42 and 65 rpm is experiments/benchmarks/steady_vs_transient.py.
+TEST(SteadyMode, SteadyRouteMatchesTheTransientTimeAverageOnTheSameCoarseGrid) {
+  const std::string file = std::string(DRUMCAL_SOURCE_ROOT) + "/experiments/study/case06.toml";
+  const std::vector<std::string> grid = {"operation.rpm=20", "numerics.cell_size_m=0.01"};
+  std::vector<std::string> ref_sets = grid, steady_sets = grid;
+  ref_sets.insert(ref_sets.end(), {"numerics.revolutions=2", "numerics.average_revolutions=1"});
+  steady_sets.push_back("numerics.mode=steady");
+  const RunResult rt = run_transient(load_scene(file, ref_sets));
+  const RunResult rs = run_transient(load_scene(file, steady_sets));
+  print("time average", rt);
+  print("steady route", rs);
+  ASSERT_TRUE(rt.ok && rt.diagnostics.surface.ok) << rt.reason;
+  ASSERT_TRUE(rs.ok && rs.diagnostics.surface.ok) << rs.reason;
+  EXPECT_LT(std::abs(rs.mass_error_rel), 1e-12);
+  EXPECT_NEAR(rs.diagnostics.surface.angle_deg, rt.diagnostics.surface.angle_deg, 0.3);
+
+  std::vector<LadderProfilePoint> ps, pt;
+  double peak = 0.0;
+  for (const ProfilePoint& p : rs.diagnostics.profile) ps.push_back({p.r_over_R, p.u_t, p.valid});
+  for (const ProfilePoint& p : rt.diagnostics.profile) {
+    pt.push_back({p.r_over_R, p.u_t, p.valid});
+    if (p.valid) peak = std::max(peak, std::abs(p.u_t));
+  }
+  const std::optional<double> rms = profile_rms_difference(ps, pt);
+  ASSERT_TRUE(rms.has_value());
+  ASSERT_GT(peak, 0.05);  // a flowing layer, not a bed at rest
+  std::printf("angle difference %.3f deg, profile RMS %.4f m/s = %.2f %% of the peak %.3f m/s\n",
+              std::abs(rs.diagnostics.surface.angle_deg - rt.diagnostics.surface.angle_deg), *rms, 100 * *rms / peak,
+              peak);
+  EXPECT_LE(*rms, 0.05 * peak);
 }
