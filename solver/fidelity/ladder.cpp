@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -568,17 +569,36 @@ bool write_ladder_outputs(const std::string& out_dir, const Ladder& lad) {
   j["pareto_front"] = front;
   write_text_atomically((dir / "ladder.json").string(), j.dump(1) + "\n");
 
-  // The picture: the rows with both errors, against wall time.
+  // The picture: the rows with both errors, against wall time. Log scales on both axes: the
+  // errors span three decades (a 10 mm rung is degrees off, the 5 mm rungs hundredths), and on a
+  // linear axis the cheap-and-accurate rungs pile up on the zero line. A zero error (the
+  // reference) is drawn on the bottom line of its panel, at a floor a third of the smallest
+  // nonzero error. Each point carries its number; the names are listed under the panels.
   std::ostringstream dat;
-  int n = 0;
+  std::vector<std::string> names;
+  double floor_angle = std::numeric_limits<double>::infinity(), floor_rms = floor_angle;
+  for (const auto& r : lad.rows) {
+    if (!r.angle_error_deg || !r.profile_rms_m_s || !(r.wall_time_s > 0)) continue;
+    if (*r.angle_error_deg > 0) floor_angle = std::min(floor_angle, *r.angle_error_deg / 3);
+    if (*r.profile_rms_m_s > 0) floor_rms = std::min(floor_rms, *r.profile_rms_m_s / 3);
+  }
+  if (!std::isfinite(floor_angle)) floor_angle = 1e-3;
+  if (!std::isfinite(floor_rms)) floor_rms = 1e-5;
   for (const auto& r : lad.rows) {
     if (!r.angle_error_deg || !r.profile_rms_m_s || !(r.wall_time_s > 0)) continue;
     std::string label = r.name;
-    std::replace(label.begin(), label.end(), '"', '\'');
-    dat << fmt_g(r.wall_time_s) << ' ' << fmt_g(*r.angle_error_deg) << ' ' << fmt_g(*r.profile_rms_m_s) << ' '
-        << (r.pareto ? 1 : 0) << " \"" << label << "\"\n";
-    ++n;
+    std::replace(label.begin(), label.end(), '\'', '"');
+    names.push_back(label);
+    dat << fmt_g(r.wall_time_s) << ' ' << fmt_g(std::max(*r.angle_error_deg, floor_angle)) << ' '
+        << fmt_g(std::max(*r.profile_rms_m_s, floor_rms)) << ' ' << (r.pareto ? 1 : 0) << ' ' << names.size()
+        << '\n';
   }
+  const int n = static_cast<int>(names.size());
+  const auto short_g = [](double v) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.2g", v);
+    return std::string(b);
+  };
   const std::string dat_path = (dir / "ladder.dat").string(), gp_path = (dir / "ladder.gp").string();
   const std::string png = (dir / "ladder.png").string(), png_tmp = png + ".tmp";
   if (n == 0) {
@@ -587,26 +607,38 @@ bool write_ladder_outputs(const std::string& out_dir, const Ladder& lad) {
   }
   write_text_atomically(dat_path, dat.str());
   const std::string term = gnuplot_png_terminal().empty() ? "pngcairo" : gnuplot_png_terminal();
+  const int list_rows = (n + 1) / 2, height = 560 + 18 * list_rows;
+  const double list_top = (18.0 * list_rows + 12.0) / height;  // screen fraction under the panels
   std::ostringstream g;
   g << "# drumcal fidelity: angle error and profile RMS against wall time (columns of ladder.dat:\n"
-    << "# wall_time_s angle_error_deg profile_rms_m_s pareto name)\n"
-    << "set terminal " << term << " size 1300,560 noenhanced" << (term == "pngcairo" ? " font 'Sans,10'" : "")
-    << "\nset output " << gp_quote(png_tmp) << "\n";
+    << "# wall_time_s angle_error_deg profile_rms_m_s pareto number; a zero error is drawn at the floor\n"
+    << "# " << fmt_g(floor_angle) << " deg / " << fmt_g(floor_rms) << " m/s)\n"
+    << "set terminal " << term << " size 1300," << height << " noenhanced"
+    << (term == "pngcairo" ? " font 'Sans,10'" : "") << "\nset output " << gp_quote(png_tmp) << "\n";
   std::string title = fs::path(lad.scene_file).stem().string() + ", " + fmt_g(lad.rpm) +
                       " rpm: fidelity ladder against the reference (" + lad.reference_source;
   if (lad.reference.angle_deg) title += ", " + fmt(*lad.reference.angle_deg, 2) + " deg";
   title += "); filled = Pareto front (wall time, angle error, profile RMS)";
+  for (int k = 0; k < n; ++k) {
+    const double x = k < list_rows ? 0.06 : 0.53;
+    const double y = list_top - (18.0 * (k % list_rows) + 14.0) / height;
+    g << "set label " << k + 1 << " " << gp_quote(std::to_string(k + 1) + "  " + names[k]) << " at screen " << x
+      << "," << fmt_g(y) << " font ',9'\n";
+  }
   g << "set multiplot layout 1,2 title " << gp_quote(title) << "\n"
-    << "set logscale x\nset xlabel 'wall time [s]'\nset grid\nset key top right\n"
+    << "set logscale xy\nset format y '%g'\nset xlabel 'wall time [s]'\nset grid\nset key top right\n"
+    << "set bmargin at screen " << fmt_g(list_top + 60.0 / height) << "\n"
     << "set offsets graph 0.08, graph 0.12, graph 0.1, graph 0.04\n";
   const std::string d = gp_quote(dat_path);
   for (int col : {2, 3}) {
     const std::string c = "$" + std::to_string(col);
-    g << "set ylabel '" << (col == 2 ? "angle of repose error [deg]" : "profile RMS difference [m/s]") << "'\n"
+    const double fl = col == 2 ? floor_angle : floor_rms;
+    g << "set ylabel '" << (col == 2 ? "angle of repose error [deg]" : "profile RMS difference [m/s]")
+      << " (0 drawn at " << short_g(fl) << ")'\n"
       << "plot " << d << " u 1:" << col << " w p pt 6 ps 1.4 lc rgb '#666666' t 'rung', \\\n"
       << "     " << d << " u 1:($4>0?" << c << ":1/0) w p pt 7 ps 1.5 lc rgb '#c0392b' t 'Pareto front', \\\n"
-      << "     " << d << " u 1:($4>0?" << c << ":1/0):5 w labels offset char 0,1 tc rgb '#c0392b' notitle, \\\n"
-      << "     " << d << " u 1:($4>0?1/0:" << c << "):5 w labels offset char 0,-1 font ',8' tc rgb '#888888' notitle\n";
+      << "     " << d << " u 1:" << col << ":(sprintf('%d', $5)) w labels offset char 1.2,0.6 tc rgb '#333333' notitle\n";
+    if (col == 2) g << "unset label\n";  // the list once, under the panels
   }
   g << "unset multiplot\n";
   write_text_atomically(gp_path, g.str());
