@@ -574,18 +574,21 @@ bool write_ladder_outputs(const std::string& out_dir, const Ladder& lad) {
   // linear axis the cheap-and-accurate rungs pile up on the zero line. A zero error (the
   // reference) is drawn on the bottom line of its panel, at a floor a third of the smallest
   // nonzero error. Each point carries its number; the names are listed under the panels.
-  std::ostringstream dat;
-  std::vector<std::string> names;
+  std::vector<const LadderRow*> plotted;
+  for (const auto& r : lad.rows)
+    if (r.angle_error_deg && r.profile_rms_m_s && r.wall_time_s > 0) plotted.push_back(&r);
   double floor_angle = std::numeric_limits<double>::infinity(), floor_rms = floor_angle;
-  for (const auto& r : lad.rows) {
-    if (!r.angle_error_deg || !r.profile_rms_m_s || !(r.wall_time_s > 0)) continue;
+  for (const LadderRow* rp : plotted) {
+    const LadderRow& r = *rp;
     if (*r.angle_error_deg > 0) floor_angle = std::min(floor_angle, *r.angle_error_deg / 3);
     if (*r.profile_rms_m_s > 0) floor_rms = std::min(floor_rms, *r.profile_rms_m_s / 3);
   }
   if (!std::isfinite(floor_angle)) floor_angle = 1e-3;
   if (!std::isfinite(floor_rms)) floor_rms = 1e-5;
-  for (const auto& r : lad.rows) {
-    if (!r.angle_error_deg || !r.profile_rms_m_s || !(r.wall_time_s > 0)) continue;
+  std::ostringstream dat;
+  std::vector<std::string> names;
+  for (const LadderRow* rp : plotted) {
+    const LadderRow& r = *rp;
     std::string label = r.name;
     std::replace(label.begin(), label.end(), '\'', '"');
     names.push_back(label);

@@ -6,8 +6,8 @@
 // two smoothings of the map (Theta blend, stress stabilisation) lower that floor.
 #include <gtest/gtest.h>
 
-#include <cmath>
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <optional>
 #include <string>
