@@ -29,6 +29,10 @@ std::string result_json(const Scene& scene, const RunResult& r) {
   if (r.steady_map_evaluations > 0) {
     j["steady_map_evaluations"] = r.steady_map_evaluations;
     j["steady_residual"] = r.steady_residual;
+    // how the steady solve went: a stall (flat history), a floor, or a divergence reads off it
+    j["steady_method"] = r.steady_method;
+    j["steady_spinup_steps"] = r.steady_spinup_steps;
+    j["steady_residual_history"] = r.steady_residual_history;
   }
   if (!r.steady_note.empty()) j["steadiness"] = r.steady_note;
   j["scene"] = scene.source_file;

@@ -102,6 +102,9 @@ RunResult run_steady(const Scene& scene, const RunOptions& options) {
   }
   res.steady_map_evaluations = sr.map_evaluations;
   res.steady_residual = sr.residual;
+  res.steady_method = sr.method;
+  res.steady_spinup_steps = sr.spinup_steps;
+  res.steady_residual_history = sr.residual_history;
   res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return res;
 }

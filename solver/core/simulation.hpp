@@ -37,6 +37,9 @@ struct RunResult {
   PhaseTimes phase_times;
   long steady_map_evaluations = 0;  ///< steady mode: pseudo-time map evaluations (spin-up included)
   double steady_residual = 0.0;     ///< steady mode: final max scaled |G(x) - x|
+  std::string steady_method;        ///< steady mode: numerics.steady_method used
+  long steady_spinup_steps = 0;     ///< steady mode: plain steps before the acceleration
+  std::vector<double> steady_residual_history;  ///< steady mode: max scaled |G(x) - x| per accelerated map evaluation
 };
 
 struct RunOptions {

@@ -323,7 +323,11 @@ SteadyReport solve_steady(TwoFluidSolver& solver, bool warm, bool progress) {
   }
   flag = KINInit(kmem, map_function, x);
   KINSetUserData(kmem, &ctx);
-  KINSetFuncNormTol(kmem, num.steady_tol);
+  // Newton: KINSOL's function norm is max |x - G(x)|, the map's own residual. Fixed point: KINSOL
+  // tests the accelerated update instead, which Anderson can shrink below steady_tol while
+  // G(x) - x is still above it (full packed drum, 10 mm: update < 1e-6 at residual 6.9e-6); its
+  // tolerance is set far below so that map_function's test on G(x) - x decides.
+  KINSetFuncNormTol(kmem, ctx.newton ? num.steady_tol : 1e-3 * num.steady_tol);
   KINSetScaledStepTol(kmem, 1e-3 * num.steady_tol);
   KINSetNumMaxIters(kmem, num.max_steady_iterations);
   KINSetErrHandlerFn(kmem, [](int, const char*, const char*, char*, void*) {}, nullptr);  // reported below

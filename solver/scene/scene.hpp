@@ -156,10 +156,10 @@ struct NumericsSpec {
   double warm_start_dt_fraction = 1.0 / 256.0;
   double steady_spinup_revolutions = 0.1;  ///< numerics.steady_spinup_revolutions: plain steps before acceleration (cold start)
   /// numerics.steady_stress_stabilisation: beta in the steady map (4 lowered the map's per-step
-  /// residual floor ~3x at 10 mm; the steady state does not depend on it)
+  /// residual floor ~3x at 10 mm; it moves the steady state by ~5e-5 omega R, see predict_momentum)
   double steady_stress_stabilisation = 4.0;
   /// numerics.stress_stabilisation: beta of the stabilisation of the lagged solids stress parts
-  /// (TwoFluidSolver::predict_momentum); cancels at a steady state, changes transients.
+  /// (TwoFluidSolver::predict_momentum); nearly cancels at a steady state, changes transients.
   double stress_stabilisation = 0.0;
   /// numerics.convection_scheme: momentum convection, "upwind" (first order) or "linear_upwind"
   /// (second-order upwind as in the study's Fluent set-up: face value from the upwind cell's

@@ -254,7 +254,7 @@ std::vector<KeyInfo> build_keys() {
   k.push_back(float_key("numerics.stress_stabilisation", DRUMCAL_MEMBER(numerics.stress_stabilisation), "-",
                         Range{0.0, false, 100.0, false},
                         "beta of the implicit stabilisation of the lagged solids stress parts (both-sides "
-                        "diffusion, cancels at a steady state; 0 = none)"));
+                        "diffusion, nearly cancels at a steady state; 0 = none)"));
   k.push_back(enum_key("numerics.convection_scheme", DRUMCAL_MEMBER(numerics.convection_scheme),
                        {"upwind", "linear_upwind"},
                        "momentum convection: first-order upwind, or second-order linear upwind (the "
@@ -264,8 +264,8 @@ std::vector<KeyInfo> build_keys() {
                        "limited gradient) instead of at the wall cell's centre"));
   k.push_back(float_key("numerics.steady_stress_stabilisation",
                         DRUMCAL_MEMBER(numerics.steady_stress_stabilisation), "-", Range{0.0, false, 100.0, false},
-                        "steady mode: numerics.stress_stabilisation used in the pseudo-time map (the steady "
-                        "state does not depend on it)"));
+                        "steady mode: numerics.stress_stabilisation used in the pseudo-time map (moves the "
+                        "steady state by ~5e-5 omega R on a full packed drum)"));
   k.push_back(float_key("numerics.warm_start_dt_fraction", DRUMCAL_MEMBER(numerics.warm_start_dt_fraction), "-",
                         Range{0.0, true, 1.0, false},
                         "a warm-started transient run begins at this fraction of numerics.dt_s and doubles "

@@ -12,6 +12,9 @@
 #include <optional>
 #include <string>
 
+#include <nlohmann/json.hpp>
+
+#include "core/run_output.hpp"
 #include "core/simulation.hpp"
 #include "fidelity/ladder.hpp"
 #include "scene/scene_io.hpp"
@@ -45,6 +48,15 @@ TEST(SteadyMode, TightToleranceIsNotFakedButFallsBackToTransientWithTheReason) {
   EXPECT_GT(r.steady_map_evaluations, 0);
   EXPECT_LE(r.steady_map_evaluations, 200 + 143);  // the budget plus the spin-up (0.1 rev at 42 rpm = 143 steps)
   EXPECT_LT(std::abs(r.mass_error_rel), 1e-12);
+  // result.json carries the residual history of the accelerated iterations: one entry per map
+  // evaluation after the spin-up, its minimum the reported (best) residual
+  const nlohmann::json j = nlohmann::json::parse(result_json(s, r));
+  EXPECT_EQ(j.at("steady_method"), "anderson");
+  EXPECT_EQ(j.at("steady_spinup_steps"), 143);
+  const auto hist = j.at("steady_residual_history").get<std::vector<double>>();
+  EXPECT_EQ(static_cast<long>(hist.size()), r.steady_map_evaluations - 143);
+  ASSERT_FALSE(hist.empty());
+  EXPECT_DOUBLE_EQ(*std::min_element(hist.begin(), hist.end()), r.steady_residual);
   ASSERT_TRUE(r.diagnostics.surface.ok);
   // the fallback is the transient answer: same angle as a plain auto-steady run within the
   // auto-steady tolerance band (0.3 deg) plus the 10 mm grid's window-to-window scatter
