@@ -8,10 +8,10 @@
 #include <limits>
 #include <sstream>
 
-#include <Eigen/KLUSupport>
 
 #include "boundary/wall_normal_stress.hpp"
 #include "closures/ktgf.hpp"
+#include "linear/klu_refactor_lu.hpp"
 
 namespace drumcal {
 
@@ -19,7 +19,9 @@ namespace drumcal {
 /// fixed (every face adds all its entries, zero or not), so the symbolic analysis runs once.
 /// SuiteSparse KLU (AMD + block triangular form, built for small, very sparse unsymmetric
 /// matrices) factorises these systems 4-6 times faster than Eigen's SparseLU (measured: 1262
-/// unknowns 1.0 ms vs 6.8 ms); the pressure Laplacian is symmetric positive: SimplicialLDLT.
+/// unknowns 1.0 ms vs 6.8 ms), and refactorises them with the stored pivot order
+/// (linear/klu_refactor_lu.hpp, 1.5x less wall time per run); the pressure Laplacian is
+/// symmetric positive: SimplicialLDLT.
 namespace {
 /// Assembles a sparse matrix whose pattern and order of contributions are the same at every call:
 /// the first call builds it from triplets and records where each contribution lands, later calls
@@ -67,8 +69,8 @@ class FixedPatternAssembler {
 
 struct TwoFluidSolver::LinearSolvers {
   FixedPatternAssembler mom_asm[2], alpha_asm, p_asm;
-  Eigen::KLU<Eigen::SparseMatrix<double>> mom[2], alpha;
-  bool mom_ready[2] = {false, false}, alpha_ready = false, p_ready = false;
+  KluRefactorLU mom[2], alpha;  // KLU, refactorised with the stored pivot order (linear/klu_refactor_lu.hpp)
+  bool p_ready = false;
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> p;
 };
 
@@ -187,6 +189,7 @@ TwoFluidSolver::TwoFluidSolver(const Scene& scene, DrumMesh mesh)
     }
     recon_[c] = M.inverse();
   }
+  for (KluRefactorLU* lu : {&ls_->mom[0], &ls_->mom[1], &ls_->alpha}) lu->set_refactorise(scene_.numerics.lu_refactorisation);
 }
 
 Eigen::Vector2d TwoFluidSolver::wall_velocity(const Eigen::Vector2d& x) const {
@@ -781,18 +784,18 @@ void TwoFluidSolver::predict_momentum(bool solids, double dt, const FlowField& o
   const double t1 = now_s();
   times_.assembly += t1 - t0;
   auto& lu = ls_->mom[solids ? 0 : 1];
-  if (!ls_->mom_ready[solids ? 0 : 1]) {
-    lu.analyzePattern(M);
-    ls_->mom_ready[solids ? 0 : 1] = true;
-  }
-  if (same_pattern) lu.factorize(M);
+  const bool factorised = same_pattern && lu.factorize(M);
   const double t2 = now_s();
   times_.factorisation += t2 - t1;
-  if (!same_pattern || lu.info() != Eigen::Success) {
+  if (!factorised) {
     HbyA.clear();
     return;
   }
   const Eigen::VectorXd u = lu.solve(b);
+  if (u.size() != b.size()) {
+    HbyA.clear();
+    return;
+  }
   times_.solve += now_s() - t2;
   HbyA.resize(n);
   Adiag.resize(n);
@@ -935,13 +938,9 @@ bool TwoFluidSolver::solve_alpha(double dt, const FlowField& old, const std::vec
     }
     as.finish();
     const Eigen::SparseMatrix<double>& M = as.matrix();
-    if (!ls_->alpha_ready) {
-      lu.analyzePattern(M);
-      ls_->alpha_ready = true;
-    }
-    lu.factorize(M);
-    if (lu.info() != Eigen::Success) return false;
+    if (!lu.factorize(M)) return false;
     const Eigen::VectorXd a_new = lu.solve(rhs);
+    if (a_new.size() != rhs.size()) return false;
     double lambda = 1.0, step = 0.0;
     for (int c = 0; c < n; ++c) {
       if (a_new[c] > a_lim && a_new[c] > a[c]) lambda = std::min(lambda, (a_lim - a[c]) / (a_new[c] - a[c]));

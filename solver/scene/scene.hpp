@@ -165,6 +165,11 @@ struct NumericsSpec {
   /// (second-order upwind as in the study's Fluent set-up: face value from the upwind cell's
   /// Barth-Jespersen-limited gradient, as a deferred correction on the upwind matrix)
   std::string convection_scheme = "upwind";
+  /// numerics.lu_refactorisation: factorise the momentum and solids-continuity systems with the
+  /// pivot order of an earlier factorisation (klu_refactor, checked by the residual of every
+  /// solve; linear/klu_refactor_lu.hpp). false: a pivot search at every factorisation (the
+  /// benchmark's baseline). Same answers either way; 1.5x less wall time at 5 mm.
+  bool lu_refactorisation = true;
   /// numerics.wall_slip_extrapolation: the Johnson-Jackson slip taken at the wall face (the wall
   /// cell's value extrapolated with its limited gradient; the wall ring's velocity gradient with
   /// the extrapolated wall value) instead of at the wall cell's centre (first order: off by

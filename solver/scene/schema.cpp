@@ -259,6 +259,9 @@ std::vector<KeyInfo> build_keys() {
                        {"upwind", "linear_upwind"},
                        "momentum convection: first-order upwind, or second-order linear upwind (the "
                        "study's 'second order upwind'; limited gradient, deferred correction)"));
+  k.push_back(bool_key("numerics.lu_refactorisation", DRUMCAL_MEMBER(numerics.lu_refactorisation),
+                       "reuse the pivot order of an earlier sparse LU of the momentum and solids-continuity "
+                       "systems (residual-checked; false = a pivot search every time, the benchmark baseline)"));
   k.push_back(bool_key("numerics.wall_slip_extrapolation", DRUMCAL_MEMBER(numerics.wall_slip_extrapolation),
                        "Johnson-Jackson wall slip at the wall face (cell value extrapolated with its "
                        "limited gradient) instead of at the wall cell's centre"));
