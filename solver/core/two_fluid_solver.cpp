@@ -684,11 +684,11 @@ void TwoFluidSolver::predict_momentum(bool solids, double dt, const FlowField& o
     // implicit face Laplacian beta (mu_f + |bulk_f|) A / dist (u_P - u_N), minus the same on the
     // lagged iterate (both-sides diffusion). It damps the per-step oscillation of the lagged
     // frictional stresses in the packed bed, whose explicit limit rho alpha dx^2 / mu is ~4e-4 s at
-    // 10 mm for mu = k p_s. It nearly cancels at a fixed point of the step: the lagged iterate is
-    // the corrected (reconstructed) velocity, the implicit side the predicted one, and the two
-    // differ by the pressure correction. Measured on a full packed drum in rotation (10 mm, test
-    // SteadyVerification.NoSlip...): beta = 4 moves the steady state by 5e-5 omega R, 1 % of the
-    // grid's own error there (5.7e-3), whatever the outer iterations' tolerance.
+    // 10 mm for mu = k p_s. It nearly cancels at a fixed point of the step. Measured on a full
+    // packed drum in rotation (10 mm, test SteadyVerification.NoSlip...): beta = 4 moves the
+    // steady state by 5e-5 omega R, 1 % of the grid's own error there (5.7e-3), whatever the
+    // outer iterations' tolerance. Likely (not checked) because the lagged iterate is the
+    // corrected (reconstructed) velocity and the implicit side the predicted one.
     const double cstab = num_stab_ * stab_mu * A / dist;
     const double cs = mu_f * A / dist + cstab;
     for (int d = 0; d < 2; ++d) {
