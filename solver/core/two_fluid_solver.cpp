@@ -8,7 +8,6 @@
 #include <limits>
 #include <sstream>
 
-
 #include "boundary/wall_normal_stress.hpp"
 #include "closures/ktgf.hpp"
 #include "linear/klu_refactor_lu.hpp"

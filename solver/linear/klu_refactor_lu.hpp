@@ -15,7 +15,12 @@
 /// Safety: a reused pivot order can be poor for the new values. Every solve checks its residual
 /// max|b - M x| / max|b|; above `residual_tol` (default 1e-10) the matrix is factorised again
 /// with a full pivot search and the system is solved again. klu_refactor failing (a zero pivot)
-/// triggers the same. So the answer is always that of a fresh factorisation, to round-off.
+/// triggers the same. So every answer either meets the residual bound or comes from a fresh
+/// factorisation.
+///
+/// Contract: the matrix passed to factorize() stays alive and unchanged until the last solve(),
+/// and its sparsity pattern stays the same between calls (FixedPatternAssembler's guarantee; only
+/// a change of size or of the number of entries is detected, and triggers a new analysis).
 #include <Eigen/Sparse>
 
 namespace drumcal {
