@@ -18,6 +18,7 @@
 #include "mesh/drum_mesh.hpp"
 #include "scene/scene.hpp"
 #include "scene/scene_io.hpp"
+#include "verification/rigid_rotation_helpers.hpp"
 
 using namespace drumcal;
 
@@ -29,42 +30,9 @@ const std::string kBase = std::string(DRUMCAL_SOURCE_ROOT) + "/experiments/study
 /// circumradius h / 2 (the proportions of DrumMesh::build(R, h)), n_theta sectors.
 DrumMesh grid(double R, int n_r, int n_theta) { return DrumMesh::build(R, n_r, n_theta, R / (2.0 * n_r + 1.0)); }
 
-/// Fills every cell with alpha_s = a at rest (the caller then calls refresh_closures()).
-void fill_uniform(TwoFluidSolver& s, double a) {
-  FlowField& f = s.field();
-  f.alpha_s.setConstant(a);
-  f.us_x.setZero();
-  f.us_y.setZero();
-  f.ug_x.setZero();
-  f.ug_y.setZero();
-  f.p.setZero();
-}
-
-/// || u_s - omega x r || in the area-weighted L2 norm [m/s] (solids; `gas` for the gas).
-double deviation_from_rigid(const TwoFluidSolver& s, double omega, bool gas = false) {
-  const auto& m = s.mesh();
-  const auto& f = s.field();
-  double sum = 0, area = 0;
-  for (int c = 0; c < m.num_cells(); ++c) {
-    const Eigen::Vector2d x = m.centroid(c);
-    const double ux = gas ? f.ug_x[c] : f.us_x[c], uy = gas ? f.ug_y[c] : f.us_y[c];
-    sum += m.area(c) * (std::pow(ux + omega * x.y(), 2) + std::pow(uy - omega * x.x(), 2));
-    area += m.area(c);
-  }
-  return std::sqrt(sum / area);
-}
-
-double max_deviation_from_rigid(const TwoFluidSolver& s, double omega) {
-  const auto& m = s.mesh();
-  const auto& f = s.field();
-  double worst = 0;
-  for (int c = 0; c < m.num_cells(); ++c) {
-    const Eigen::Vector2d x = m.centroid(c);
-    worst = std::max({worst, std::hypot(f.us_x[c] + omega * x.y(), f.us_y[c] - omega * x.x()),
-                      std::hypot(f.ug_x[c] + omega * x.y(), f.ug_y[c] - omega * x.x())});
-  }
-  return worst;
-}
+using test_support::deviation_from_rigid;
+using test_support::fill_uniform;
+using test_support::max_deviation_from_rigid;
 
 }  // namespace
 

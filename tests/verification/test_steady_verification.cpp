@@ -21,6 +21,7 @@
 #include "core/steady_solver.hpp"
 #include "core/two_fluid_solver.hpp"
 #include "scene/scene_io.hpp"
+#include "verification/rigid_rotation_helpers.hpp"
 
 using namespace drumcal;
 
@@ -39,13 +40,7 @@ Scene full_drum_scene(std::vector<std::string> extra) {
 /// Every cell at alpha_s = 0.605 (in the plastic range: the solids pressure carries the weight), at rest.
 void start_full_packed_at_rest(TwoFluidSolver& sol) {
   sol.initialise_flat_bed();  // Theta and pressure; then every cell filled
-  FlowField& f = sol.field();
-  f.alpha_s.setConstant(0.605);
-  f.us_x.setZero();
-  f.us_y.setZero();
-  f.ug_x.setZero();
-  f.ug_y.setZero();
-  f.p.setZero();
+  test_support::fill_uniform(sol, 0.605);
   sol.refresh_closures();
 }
 
@@ -59,15 +54,7 @@ double max_difference(const FlowField& a, const FlowField& b, double scale) {
 /// max and area-weighted L2 over cells of |u_s - omega x r| / (omega R)
 std::pair<double, double> deviation_from_rigid(const TwoFluidSolver& s) {
   const double w = s.scene().operation.omega(), scale = w * s.mesh().radius();
-  double mx = 0, sum = 0, area = 0;
-  for (int c = 0; c < s.field().size(); ++c) {
-    const auto x = s.mesh().centroid(c);
-    const double d = std::hypot(s.field().us_x[c] + w * x.y(), s.field().us_y[c] - w * x.x()) / scale;
-    mx = std::max(mx, d);
-    sum += d * d * s.mesh().area(c);
-    area += s.mesh().area(c);
-  }
-  return {mx, std::sqrt(sum / area)};
+  return {test_support::max_deviation_from_rigid(s, w, /*with_gas=*/false) / scale, test_support::deviation_from_rigid(s, w) / scale};
 }
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
