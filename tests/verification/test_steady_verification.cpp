@@ -52,7 +52,7 @@ double max_difference(const FlowField& a, const FlowField& b, double scale) {
 }
 
 /// max and area-weighted L2 over cells of |u_s - omega x r| / (omega R)
-std::pair<double, double> deviation_from_rigid(const TwoFluidSolver& s) {
+std::pair<double, double> scaled_deviation_from_rigid(const TwoFluidSolver& s) {
   const double w = s.scene().operation.omega(), scale = w * s.mesh().radius();
   return {test_support::max_deviation_from_rigid(s, w, /*with_gas=*/false) / scale, test_support::deviation_from_rigid(s, w) / scale};
 }
@@ -94,8 +94,8 @@ TEST(SteadyVerification, NoSlipFullPackedDrumSteadyStateIsRigidRotationAndTheTra
   // A short spin-up (0.01 revolution, 14 steps) so that KINSOL, not the spin-up, does the work.
   // Without the map's stress stabilisation the two routes solve the same discrete equations.
   // With it (numerics.steady_stress_stabilisation, default 4) the fixed point moves by ~5e-5
-  // omega R: the stabilisation cancels only where the step's outer iterations converge, and with
-  // the study's 3 outer correctors they do not quite (measured 2026-12-18).
+  // omega R, and tightening the outer iterations (tolerance 1e-7, 60 correctors) does not change
+  // that (measured 2026-12-18; see predict_momentum for the likely reason).
   const Scene base = full_drum_scene({"wall.solids=no_slip", "numerics.steady_spinup_revolutions=0.01"});
   const double scale = base.operation.omega() * base.drum.radius();
 
@@ -126,7 +126,7 @@ TEST(SteadyVerification, NoSlipFullPackedDrumSteadyStateIsRigidRotationAndTheTra
     EXPECT_GT(rep.map_evaluations - rep.spinup_steps, 5) << "KINSOL did no work";
     EXPECT_LT(std::abs(steady.solids_volume() - v0) / v0, 1e-10);
     const double diff = max_difference(steady.field(), tr.field(), scale);
-    const auto [rig_max, rig_l2] = deviation_from_rigid(steady);
+    const auto [rig_max, rig_l2] = scaled_deviation_from_rigid(steady);
     std::printf("[%s] steady - transient max |du_s| %.3e of omega R; steady - rigid rotation max %.3e, L2 %.3e\n",
                 tag.c_str(), diff, rig_max, rig_l2);
     EXPECT_LT(diff, cs.bound);
@@ -156,7 +156,7 @@ TEST(SteadyVerification, JohnsonJacksonFullPackedDrumConvergesToAFixedPointOfThe
   double change = 0;
   run_until_settled(sol, 0.0, 100, change);
   const double drift = max_difference(sol.field(), x, scale);
-  const auto [rig_max, rig_l2] = deviation_from_rigid(sol);
+  const auto [rig_max, rig_l2] = scaled_deviation_from_rigid(sol);
   std::printf("[JJ wall] 100 transient steps from the steady state: drift %.3e of omega R, last per-step change %.3e; "
               "rigid rotation max %.3e, L2 %.3e\n",
               drift, change, rig_max, rig_l2);
