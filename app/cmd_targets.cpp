@@ -1,8 +1,13 @@
 /// drumcal targets TRACERS... [--drum FILE] --out FILE: PEPT tracer trajectories in, calibration
 /// targets out, measured with the forward model's own diagnostics (issue 8).
+#include <nlohmann/json.hpp>
+#include <toml++/toml.h>
+
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
@@ -26,6 +31,46 @@ namespace drumcal::app {
 namespace {
 
 namespace fs = std::filesystem;
+
+/// The details document of an existing targets file: the file its provenance.details names, or
+/// `<stem>.json` beside it for a targets file without that key (written before it existed, or
+/// by hand). An unreadable TOML gives the `<stem>.json` name; the fit's reader reports its errors.
+fs::path details_of(const fs::path& toml_path) {
+  const fs::path folder = toml_path.parent_path().empty() ? fs::path(".") : toml_path.parent_path();
+  try {
+    const toml::table t = toml::parse_file(toml_path.string());
+    if (const auto name = t["provenance"]["details"].value<std::string>(); name && !name->empty())
+      return folder / *name;
+  } catch (const std::exception&) {
+  }
+  return fs::path(toml_path).replace_extension(".json");
+}
+
+/// Removes the details files of `toml_path` other than `keep`: `<stem>.details-<12 hex>.json`,
+/// and `<stem>.json` when it is a document written by drumcal targets. Returns how many.
+int remove_unnamed_details(const fs::path& toml_path, const std::string& keep) {
+  const fs::path folder = toml_path.parent_path().empty() ? fs::path(".") : toml_path.parent_path();
+  const std::string stem = toml_path.stem().string(), prefix = stem + ".details-";
+  int n = 0;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(folder, ec)) {
+    const std::string name = e.path().filename().string();
+    bool ours = false;
+    if (name.size() == prefix.size() + 12 + 5 && name.compare(0, prefix.size(), prefix) == 0 &&
+        name.compare(name.size() - 5, 5, ".json") == 0)
+      ours = std::all_of(name.begin() + prefix.size(), name.end() - 5,
+                         [](char c) { return std::isxdigit(static_cast<unsigned char>(c)) != 0; });
+    else if (name == stem + ".json") {
+      std::ifstream in(e.path());
+      std::stringstream ss;
+      ss << in.rdbuf();
+      const auto j = nlohmann::json::parse(ss.str(), nullptr, false);
+      ours = j.is_object() && j.value("generator", std::string()) == "drumcal targets";
+    }
+    if (ours && name != keep && fs::remove(e.path(), ec)) ++n;
+  }
+  return n;
+}
 
 struct TargetsOptions {
   std::vector<std::string> tracers;
@@ -168,38 +213,39 @@ void run(const TargetsOptions& o) {
       throw InputError(f + ": tracer file " + why);
 
   const fs::path out(o.out);
-  const fs::path json_path = fs::path(out).replace_extension(".json");
   // The output paths are checked before the computation: files, not folders; an append has the
-  // document (the .json) that holds the speeds already in the TOML.
+  // document (the details file) that holds the speeds already in the TOML.
   std::error_code ec;
   if (o.out.empty() || o.out.back() == '/' || fs::is_directory(out, ec))
     throw InputError("--out: '" + o.out + "' is a folder; give the targets file to write, e.g. " +
                      (out / "targets.toml").string());
   if (out.extension() == ".json")
-    throw InputError("--out: '" + o.out + "' ends in .json, the name of the details file beside it; "
+    throw InputError("--out: '" + o.out + "' ends in .json, the extension of the details file beside it; "
                      "give a .toml name");
-  if (fs::is_directory(json_path, ec))
-    throw InputError("--out: its details file '" + json_path.string() + "' is a folder");
-  if (o.append && fs::exists(out, ec) && !fs::exists(json_path, ec))
-    throw InputError("--append: " + json_path.string() + " (the document of the speeds in " + o.out +
+  const fs::path out_folder = out.parent_path().empty() ? fs::path(".") : out.parent_path();
+  const fs::path previous_details = fs::exists(out, ec) ? details_of(out) : fs::path();
+  if (o.append && fs::exists(out, ec) && !fs::exists(previous_details, ec))
+    throw InputError("--append: " + previous_details.string() + " (the document of the speeds in " + o.out +
                      ") is missing; appending would drop the speeds already in " + o.out +
-                     " (allowed: --append beside its .json, or a new --out without --append)");
+                     " (allowed: --append beside its details file, or a new --out without --append)");
   std::string doc;
-  if (o.append && fs::exists(json_path, ec)) {
-    std::ifstream in(json_path);
+  if (o.append && fs::exists(out, ec)) {
+    if (fs::is_directory(previous_details, ec))
+      throw InputError("--append: the details file '" + previous_details.string() + "' is a folder");
+    std::ifstream in(previous_details);
     std::stringstream ss;
     ss << in.rdbuf();
     doc = ss.str();
     try {
       (void)pept::targets_toml(doc);  // a readable document of speeds
     } catch (const std::exception& e) {
-      throw InputError("--append: " + json_path.string() + " is not a document written by drumcal targets (" +
+      throw InputError("--append: " + previous_details.string() + " is not a document written by drumcal targets (" +
                        e.what() + ")");
     }
   }
   // The reference profile drawn on the picture is read now, not after the computation.
   if (!o.reference_profile.empty() && !o.no_plots) (void)read_reference_profile(o.reference_profile);
-  const std::string out_dir = out.parent_path().empty() ? "." : out.parent_path().string();
+  const std::string out_dir = out_folder.string();
   NewFolders folders;
   folders.ensure(out_dir, "--out");
   const std::string plots_dir =
@@ -273,15 +319,25 @@ void run(const TargetsOptions& o) {
     write_text_atomically(failed.string(), pept::speed_json(s, o.settings));
     std::cerr << msg.str();
     throw std::runtime_error("no angle of repose from the trajectories (" + s.diag.surface.reason +
-                             "); " + o.out + " and " + json_path.string() + " left as they were, details in " +
+                             "); " + o.out + " and its details left as they were; this attempt's details in " +
                              failed.string());
   }
-  msg << "  profile: " << s.profile.size() << " points; details in " << json_path.string() << "\n";
-  std::cerr << msg.str();
   doc = pept::merge_speed_document(doc, pept::speed_json(s, o.settings), o.label, utc_now());
-  write_text_atomically(json_path.string(), doc);
-  write_text_atomically(o.out, pept::targets_toml(doc));
+  // One commit point: the details file has a new, content-addressed name and is complete on disk
+  // before the targets file that names it replaces the old one. A kill before the second rename
+  // leaves the previous pair and an unnamed details file; after it, the new pair and the previous
+  // details file, which the lines below remove (and the next run, if they do not get to it).
+  const std::string details = pept::details_file_name(out.stem().string(), doc);
+  const fs::path details_path = out_folder / details;
+  write_text_atomically(details_path.string(), doc);
+  // Test hook (as DRUMCAL_ENSEMBLE_STOP_AFTER): end as a kill between the two writes would.
+  if (std::getenv("DRUMCAL_TARGETS_EXIT_BEFORE_COMMIT") != nullptr) std::_Exit(137);
+  write_text_atomically(o.out, pept::targets_toml(doc, details));
   folders.keep();
+  const int removed = remove_unnamed_details(out, details);
+  msg << "  profile: " << s.profile.size() << " points; details in " << details_path.string() << "\n";
+  if (removed > 0) msg << "  removed " << removed << " earlier details file(s) of " << o.out << "\n";
+  std::cerr << msg.str();
   std::cerr << "  wrote " << o.out << "\n";
 }
 
@@ -299,7 +355,7 @@ void register_targets(CLI::App& app) {
       "existing output.");
   cmd->add_option("tracers", o->tracers, "tracer CSV files (one speed)")->required();
   cmd->add_option("--drum", o->drum, "drum header TOML ([drum] units, centre, radius, axis, up, rpm, sense, alpha_bulk)");
-  cmd->add_option("--out", o->out, "targets TOML to write (a .json with details goes beside it)")->required();
+  cmd->add_option("--out", o->out, "targets TOML to write (its details, a .json named in its provenance.details, go beside it)")->required();
   cmd->add_option("--units", o->units, "units of the positions, centre and radius")->check(CLI::IsMember({"m", "mm"}));
   auto* rpm_opt = cmd->add_option("--rpm", o->rpm, "rotation speed [rpm], in (0, 1000]");
   cmd->add_option("--sense", o->sense, "rotation sense seen from the +axis side")->check(CLI::IsMember({"ccw", "cw"}));
@@ -325,7 +381,7 @@ void register_targets(CLI::App& app) {
   cmd->add_option("--reference-profile", o->reference_profile,
                   "CSV (r_over_R,u_t_m_s) drawn on the profile picture for comparison");
   cmd->add_flag("--no-plots", o->no_plots, "skip pictures");
-  cmd->add_flag("--append", o->append, "add/replace this speed in an existing --out (via its .json)");
+  cmd->add_flag("--append", o->append, "add/replace this speed in an existing --out (via its details file)");
   cmd->callback([o, rpm_opt, radius_opt, alpha_opt] {
     o->rpm_given = rpm_opt->count() > 0;
     o->radius_given = radius_opt->count() > 0;

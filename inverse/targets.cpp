@@ -204,7 +204,7 @@ Targets parse_targets(const std::string& text, const std::string& file,
   t.file = file;
 
   if (const toml::table* pv = optional_table(root, "provenance", file)) {
-    check_keys(*pv, {"label", "source", "how", "date", "files", "uncertainty_policy"}, file,
+    check_keys(*pv, {"label", "source", "how", "date", "files", "uncertainty_policy", "details", "details_sha256"}, file,
                "provenance.");
     const int l = line_of(pv);
     t.provenance.label = get_string(*pv, "label", file, "provenance.label", false, l);
@@ -213,6 +213,11 @@ Targets parse_targets(const std::string& text, const std::string& file,
     t.provenance.date = get_string(*pv, "date", file, "provenance.date", false, l);
     t.provenance.uncertainty_policy =
         get_string(*pv, "uncertainty_policy", file, "provenance.uncertainty_policy", false, l);
+    t.provenance.details = get_string(*pv, "details", file, "provenance.details", false, l);
+    t.provenance.details_sha256 = get_string(*pv, "details_sha256", file, "provenance.details_sha256", false, l);
+    if (t.provenance.details.empty() != t.provenance.details_sha256.empty())
+      throw_input_error(file, l, t.provenance.details.empty() ? "provenance.details" : "provenance.details_sha256",
+                        "missing: details and details_sha256 go together (allowed: both or neither)");
     if (const toml::node* fn = pv->get("files")) {
       const toml::array* arr = fn->as_array();
       if (!arr) throw_input_error(file, line_of(fn), "provenance.files", "must be an array of tables");
@@ -346,7 +351,9 @@ Targets load_targets(const std::string& path) {
   ss << in.rdbuf();
   const fs::path base = fs::path(path).parent_path();
   Targets t = parse_targets(ss.str(), path, base.empty() ? "." : base.string());
-  for (const auto& f : t.provenance.files) {
+  std::vector<TargetFile> hashed = t.provenance.files;
+  if (!t.provenance.details.empty()) hashed.push_back({t.provenance.details, t.provenance.details_sha256});
+  for (const auto& f : hashed) {
     if (f.sha256.empty()) continue;
     fs::path p(f.file);
     if (p.is_relative()) p = (base.empty() ? fs::path(".") : base) / p;

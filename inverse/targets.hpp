@@ -13,6 +13,8 @@
 ///     date   = "2026-12-14"
 ///     files  = [ { file = "profile_20rpm.csv", sha256 = "..." }, ... ]
 ///     uncertainty_policy = "angle sigma 0.5 deg; profile sigma max(0.01 m/s, 5 % |u_t|)"
+///     details = "targets.details-0123456789ab.json"   # optional, with details_sha256: the
+///     details_sha256 = "..."                         # document `drumcal targets` wrote beside it
 ///
 ///     [uncertainty]               # defaults for profiles read from CSV
 ///     profile_sigma_abs_m_s = 0.01  # sigma = max(abs, rel*|u_t|, stderr column if used)
@@ -66,14 +68,18 @@ struct TargetProvenance {
   std::string date;
   std::string uncertainty_policy;
   std::vector<TargetFile> files;
+  /// The details document beside the file (written by `drumcal targets`) and its sha256; empty
+  /// for targets files written by hand.
+  std::string details, details_sha256;
 };
 
 struct Targets {
   std::string file;  ///< the targets file path
   TargetProvenance provenance;
   std::vector<SpeedTarget> speeds;  ///< in file order, rpm unique
-  /// Checksum findings: each provenance file with a sha256 is hashed (relative paths from the
-  /// targets file's folder); a mismatch or a missing file is a warning here, not an error.
+  /// Checksum findings: each provenance file with a sha256, and the details document, is hashed
+  /// (relative paths from the targets file's folder); a mismatch or a missing file is a warning
+  /// here, not an error.
   std::vector<std::string> warnings;
   int checksums_verified = 0;
 

@@ -1,13 +1,15 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets of the input parsers (fuzz/, -DDRUMCAL_FUZZ=ON, clang with
 # AddressSanitizer and UndefinedBehaviorSanitizer) in their own build folder and runs each for a
-# bounded time, one job at a time. Seeds: the shipped experiments/ files and the bad-input files
+# bounded time, one target after another (PARALLEL=1: all targets at once, each one fuzzing
+# process, for machines with a core per target or runs where wall time is the budget). Seeds: the shipped experiments/ files and the bad-input files
 # of tests/data/. Crashes go to OUT/crashes/<target>/, logs to OUT/logs/, the grown corpus
 # to OUT/corpus/<target>/ (reused by the next run); dictionary fuzz/drumcal.dict (key names).
 # Prints a summary table; exit status 1 if any target found a crash.
 #
 #   scripts/fuzz.sh [SECONDS_PER_TARGET] [TARGET...]     (default 60 s; all targets)
-#   env: BUILD_DIR (default build-fuzz-clang), OUT (default out/fuzz), JOBS (build, default 1)
+#   env: BUILD_DIR (default build-fuzz-clang), OUT (default out/fuzz), JOBS (build, default 1),
+#        PARALLEL (0 or 1, default 0), NICE (niceness of the fuzzing processes, default 0)
 #
 # Replay a finding: build-fuzz-clang/fuzz/fuzz_<target> out/fuzz/crashes/<target>/crash-...
 set -euo pipefail
@@ -19,7 +21,12 @@ targets=("$@")
 build=${BUILD_DIR:-$here/build-fuzz-clang}
 out=${OUT:-$here/out/fuzz}
 jobs=${JOBS:-1}
-case $secs in ''|*[!0-9]*) echo "fuzz.sh: SECONDS_PER_TARGET must be a whole number, got '$secs'" >&2; exit 2;; esac
+parallel=${PARALLEL:-0}
+niceness=${NICE:-0}
+case $parallel in 0|1) ;; *) echo "fuzz.sh: PARALLEL must be 0 or 1, got '$parallel'" >&2; exit 2;; esac
+case $niceness in ''|*[!0-9]*) echo "fuzz.sh: NICE must be a whole number 0-19, got '$niceness'" >&2; exit 2;; esac
+# libFuzzer reads -max_total_time=0 as "no limit", so 0 is refused.
+case $secs in ''|*[!0-9]*|0) echo "fuzz.sh: SECONDS_PER_TARGET must be a whole number >= 1, got '$secs'" >&2; exit 2;; esac
 
 cmake -S "$here" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_CXX_COMPILER=/usr/bin/clang++ -DDRUMCAL_FUZZ=ON -DDRUMCAL_BUILD_TESTS=OFF >/dev/null
@@ -38,9 +45,8 @@ seeds_of() {
 }
 
 mkdir -p "$out/logs"
-summary=()
-found=0
-for t in "${targets[@]}"; do
+fuzz_one() {
+  local t=$1 corpus crashes seeds log work rc execs cov n_crash found
   corpus="$out/corpus/$t"
   crashes="$out/crashes/$t"
   mkdir -p "$corpus" "$crashes"
@@ -54,7 +60,7 @@ for t in "${targets[@]}"; do
   # -jobs=1: one fuzzing process (the machine is shared; libFuzzer then runs it as a child that
   # logs to fuzz-0.log in its working folder). -max_len 8192 covers the largest seed; a case
   # slower than 10 s or above 2 GB counts as a finding. Exit status non-zero on a finding.
-  (cd "$work" && "$build/fuzz/fuzz_$t" -max_total_time="$secs" -jobs=1 -workers=1 -max_len=8192 \
+  (cd "$work" && nice -n "$niceness" "$build/fuzz/fuzz_$t" -max_total_time="$secs" -jobs=1 -workers=1 -max_len=8192 \
      -timeout=10 -rss_limit_mb=2048 -artifact_prefix="$crashes/" -print_final_stats=1 \
      -dict="$here/fuzz/drumcal.dict" "$corpus" "$seeds") >"$log.driver" 2>&1
   rc=$?
@@ -65,11 +71,22 @@ for t in "${targets[@]}"; do
   execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | tail -1 | grep -o '[0-9]*$' || true)
   cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 | grep -o '[0-9]*$' || true)
   n_crash=$(find "$crashes" -type f | wc -l)
+  found=0
   [ "$rc" -ne 0 ] || [ "$n_crash" -gt 0 ] && found=1
-  summary+=("$(printf '%-12s %6s s  %10s execs  cov %6s  corpus %5s  exit %3s  findings %s' \
-    "$t" "$secs" "${execs:-?}" "${cov:-?}" "$(ls "$corpus" | wc -l)" "$rc" "$n_crash")")
+  printf '%-12s %6s s  %10s execs  cov %6s  corpus %5s  exit %3s  findings %s' \
+    "$t" "$secs" "${execs:-?}" "${cov:-?}" "$(ls "$corpus" | wc -l)" "$rc" "$n_crash" >"$out/logs/$t.summary"
+  echo "$found" >"$out/logs/$t.found"
+}
+for t in "${targets[@]}"; do
+  rm -f "$out/logs/$t.summary" "$out/logs/$t.found"
+  if [ "$parallel" = 1 ]; then fuzz_one "$t" & else fuzz_one "$t"; fi
 done
+wait
+found=0
 echo
 echo "fuzz.sh summary (crashes in $out/crashes/<target>/, logs in $out/logs/):"
-for s in "${summary[@]}"; do echo "  $s"; done
+for t in "${targets[@]}"; do
+  echo "  $(cat "$out/logs/$t.summary" 2>/dev/null || echo "$t: no summary (the run was interrupted)")"
+  [ "$(cat "$out/logs/$t.found" 2>/dev/null || echo 1)" = 0 ] || found=1
+done
 exit $found

@@ -447,17 +447,6 @@ void run_ensemble(const std::string& study_file, const EnsembleOptions& opt, con
         t.join();
       }
     } join_compute{compute, mu, pending};
-    if (local_eval && to_run > 0)
-      compute = std::thread([&] {
-        for (long i = take(); i >= 0; i = take()) {
-          if (g_ensemble_signal.load() != 0) return;
-          MemberResult r = study->evaluate(*model, i, study->values(i));
-          r.rank = 0;
-          std::lock_guard<std::mutex> lock(mu);
-          local_done.push_back(std::move(r));
-        }
-      });
-
     std::vector<int> outstanding(size, 0);
     std::vector<bool> stopped(size, false);
     auto assign = [&](int w) {
@@ -481,8 +470,20 @@ void run_ensemble(const std::string& study_file, const EnsembleOptions& opt, con
       MPI_Send(buf.data(), 1 + k, MPI_DOUBLE, w, kTagAssign, MPI_COMM_WORLD);
       ++outstanding[w];
     };
+    // The workers get their first members before rank 0's own thread starts taking members, so
+    // that every rank has work even when rank 0 is scheduled first on a loaded machine.
     for (int w = 1; w < size; ++w)
       for (int p = 0; p < std::max(1, opt.prefetch); ++p) assign(w);
+    if (local_eval && to_run > 0)
+      compute = std::thread([&] {
+        for (long i = take(); i >= 0; i = take()) {
+          if (g_ensemble_signal.load() != 0) return;
+          MemberResult r = study->evaluate(*model, i, study->values(i));
+          r.rank = 0;
+          std::lock_guard<std::mutex> lock(mu);
+          local_done.push_back(std::move(r));
+        }
+      });
 
     long stop_after = 0;
     if (const char* s = std::getenv("DRUMCAL_ENSEMBLE_STOP_AFTER")) stop_after = std::atol(s);

@@ -16,17 +16,21 @@ beside it). After every SIGKILL the output is checked:
   status failed and no state.json.
 * beside the folder only clearly named temporaries `<name>.tmp-<pid>` (or `-old`) of processes
   that no longer run are allowed, and the next un-killed run must remove them.
-* targets: the TOML and the JSON are each absent, the previous content or a whole new file that
-  parses (TOML: tomllib when present, else a [[speed]] check); no stray `.tmp.` file survives the
-  next run. Whether the TOML and the JSON come from the same run is reported (column "pairs
-  mixed"), not counted as a violation: the pair is written as two atomic files.
+* targets: the TOML is absent (only if it never existed), the previous content or a whole new
+  file that parses (TOML: tomllib when present, else a [[speed]] check); the details file it
+  names (provenance.details) exists, parses and has the sha256 it records (provenance.
+  details_sha256), else the pair mixes two runs (column "pairs mixed", a violation); no stray
+  `.tmp.` file and no details file that the TOML does not name survives the next run (details
+  files left by a kill before the TOML's commit are counted in "temporaries seen").
 
 Prints a table, writes JSON (--json), exits 1 on any violation. Standard library only.
 
 Usage: experiments/reliability/kill_test.py [--drumcal build/drumcal] [--kills 60] [--seed 1]
        [--json out/reliability/kill_test.json] [--work DIR] [--tracers FILE]
+       [--scenarios run,fit,ensemble,ensemble_mpi2,targets]
 """
 import argparse
+import hashlib
 import json
 import os
 import random
@@ -317,9 +321,13 @@ class EnsembleScenario(FolderScenario):
 
 
 class TargetsScenario:
+    DETAILS = re.compile(r'^details = "([^"]*)"$', re.M)
+    DETAILS_SHA = re.compile(r'^details_sha256 = "([0-9a-f]*)"$', re.M)
+
     def __init__(self, out_toml, cmd):
         self.out, self.cmd = out_toml, cmd
-        self.json_path = os.path.splitext(out_toml)[0] + ".json"
+        self.parent = os.path.dirname(out_toml)
+        self.stem = os.path.splitext(os.path.basename(out_toml))[0]
         self.row = {"scenario": "targets", "attempts": 0, "kills": 0, "absent": 0, "previous": 0, "new": 0,
                     "in-progress": "-", "partial": 0, "temporaries_seen": 0, "violations": 0, "pairs_mixed": 0}
         self.problems = []
@@ -331,14 +339,8 @@ class TargetsScenario:
         with open(path, "rb") as f:
             return f.read()
 
-    def parses(self, path, data):
-        text = data.decode(errors="replace")
-        if path.endswith(".json"):
-            try:
-                json.loads(text)
-                return True
-            except ValueError:
-                return False
+    @staticmethod
+    def toml_parses(text):
         try:
             import tomllib  # Python 3.11+
             tomllib.loads(text)
@@ -348,13 +350,36 @@ class TargetsScenario:
         except Exception:  # tomllib.TOMLDecodeError
             return False
 
+    def check_pair(self, toml_bytes):
+        """Problems of the TOML and the details file it names; the name (or None)."""
+        text = toml_bytes.decode(errors="replace")
+        if not self.toml_parses(text):
+            return ["targets.toml: not a whole file"], None, False
+        m, h = self.DETAILS.search(text), self.DETAILS_SHA.search(text)
+        if not m or not h:
+            return ["targets.toml names no details file (provenance.details, details_sha256)"], None, False
+        details = self.read(os.path.join(self.parent, m.group(1)))
+        if details is None:
+            return ["the details file %s named by targets.toml is missing" % m.group(1)], m.group(1), True
+        if hashlib.sha256(details).hexdigest() != h.group(1):
+            return ["the details file %s does not have the sha256 targets.toml records" % m.group(1)], m.group(1), True
+        try:
+            json.loads(details.decode(errors="replace"))
+        except ValueError:
+            return ["the details file %s is not whole JSON" % m.group(1)], m.group(1), False
+        return [], m.group(1), False
+
+    def unnamed_details(self, named):
+        pat = re.compile(re.escape(self.stem) + r"\.details-[0-9a-f]{12}\.json$")
+        return [e for e in os.listdir(self.parent) if pat.match(e) and e != named]
+
     def calibrate(self):
         t0 = time.monotonic()
         rc, err = run_to_end(self.cmd)
         self.duration = time.monotonic() - t0
         if rc != 0:
             raise SystemExit("targets: calibration run failed (%d): %s" % (rc, err[-400:]))
-        self.prev = {p: self.read(p) for p in (self.out, self.json_path)}
+        self.prev = self.read(self.out)
 
     def one_kill(self, rng):
         delay = kill_delay(rng, self.duration)
@@ -363,28 +388,23 @@ class TargetsScenario:
             self.duration = ran
         self.row["attempts"] += 1
         self.row["kills"] += 1 if running else 0
-        problems, states = [], []
-        now = {p: self.read(p) for p in (self.out, self.json_path)}
-        for p, data in now.items():
-            if data is None:
-                states.append("absent")
-                if self.prev[p] is not None:
-                    problems.append(os.path.basename(p) + ": the previous file is gone")
-            elif data == self.prev[p]:
-                states.append("previous")
-            elif self.parses(p, data):
-                states.append("new")
-            else:
-                states.append("partial")
-                problems.append(os.path.basename(p) + ": not a whole file")
-        state = "new" if "new" in states else states[0]
-        if "partial" in states:
-            state = "partial"
+        problems, named = [], None
+        now = self.read(self.out)
+        if now is None:
+            state = "absent"
+            if self.prev is not None:
+                problems.append("targets.toml: the previous file is gone")
+        else:
+            state = "previous" if now == self.prev else "new"
+            pair_problems, named, mixed = self.check_pair(now)
+            if pair_problems:
+                problems += pair_problems
+                if mixed:
+                    self.row["pairs_mixed"] += 1
+                else:
+                    state = "partial"
         self.row[state] += 1
-        if sorted(set(states)) == ["new", "previous"]:
-            self.row["pairs_mixed"] += 1
-        parent = os.path.dirname(self.out)
-        tmps = [e for e in os.listdir(parent) if ".tmp." in e]
+        tmps = [e for e in os.listdir(self.parent) if ".tmp." in e] + self.unnamed_details(named)
         self.row["temporaries_seen"] += len(tmps)
         if problems:
             self.row["violations"] += 1
@@ -394,15 +414,24 @@ class TargetsScenario:
 
     def finish(self):
         rc, err = run_to_end(self.cmd)
-        parent = os.path.dirname(self.out)
-        tmps = [e for e in os.listdir(parent) if ".tmp." in e]
         problems = []
         if rc != 0:
             problems.append("the final un-killed run failed (%d): %s" % (rc, err[-300:]))
+        now = self.read(self.out)
+        named = None
+        if now is None:
+            problems.append("the final un-killed run left no targets.toml")
+        else:
+            pair_problems, named, _ = self.check_pair(now)
+            problems += pair_problems
+        tmps = [e for e in os.listdir(self.parent) if ".tmp." in e]
         if tmps:
             # write_file_atomically's temporaries are "<file>.tmp.<pid>"; the command does not
             # remove those of earlier, killed processes.
             problems.append("stray temporaries after an un-killed run: %s" % sorted(tmps)[:6])
+        stale = self.unnamed_details(named)
+        if stale:
+            problems.append("details files the targets file does not name, after an un-killed run: %s" % sorted(stale)[:6])
         if problems:
             self.row["violations"] += 1
             self.problems.append({"variant": "final, not killed", "problems": problems})
@@ -427,6 +456,8 @@ def main():
     ap.add_argument("--tracers", default=None, help="tracer CSV for `drumcal targets` (default: the DEM tracer 1 at 20 rpm)")
     ap.add_argument("--keep", action="store_true", help="keep the scratch folder")
     ap.add_argument("--no-mpi", action="store_true", help="leave out the 2-rank mpirun ensemble")
+    ap.add_argument("--scenarios", default=None,
+                    help="comma-separated subset of run,fit,ensemble,ensemble_mpi2,targets (default: all)")
     a = ap.parse_args()
     rng = random.Random(a.seed)
     work = a.work or tempfile.mkdtemp(prefix="drumcal_kill_")
@@ -480,6 +511,14 @@ def main():
             "--out", os.path.join(tdir, "targets.toml")]))
     else:
         skipped = "targets: no tracer file (give --tracers)"
+
+    if a.scenarios:
+        wanted = set(a.scenarios.split(","))
+        known = {s.row["scenario"] for s in scenarios}
+        if wanted - known:
+            raise SystemExit("kill_test.py: --scenarios: unknown or unavailable %s (allowed: %s)" % (
+                sorted(wanted - known), ", ".join(sorted(known))))
+        scenarios = [s for s in scenarios if s.row["scenario"] in wanted]
 
     t_start = time.monotonic()
     for s in scenarios:

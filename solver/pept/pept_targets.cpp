@@ -312,18 +312,27 @@ std::string merge_speed_document(const std::string& doc, const std::string& spee
   return d.dump(1);
 }
 
-std::string targets_toml(const std::string& doc_text) {
+std::string details_file_name(const std::string& stem, const std::string& doc) {
+  return stem + ".details-" + sha256_hex(doc).substr(0, 12) + ".json";
+}
+
+std::string targets_toml(const std::string& doc_text, const std::string& details) {
   using nlohmann::json;
   const json d = json::parse(doc_text);
   std::ostringstream os;
   os << "# Calibration targets written by `drumcal targets` from tracer trajectories, with the\n"
         "# forward model's own diagnostics (solver/diagnostics). Format: inverse/targets.hpp.\n"
-        "# Details (bootstrap replicates, per-level angles, settings): the .json beside this file.\n";
+        "# Details (bootstrap replicates, per-level angles, settings): the .json beside this file\n"
+        "# named by provenance.details.\n";
   os << "# Written by drumcal " << drumcal_version() << " (git " << git_revision()
      << "); the provenance block of the .json beside this file gives the libraries and command line.\n";
   os << "title = " << toml_string("targets from tracer trajectories: " + d.value("label", std::string())) << "\n\n";
   os << "[provenance]\n";
   os << "label = " << toml_string(d.value("label", std::string())) << "\n";
+  if (!details.empty()) {
+    os << "details = " << toml_string(details) << "\n";
+    os << "details_sha256 = " << toml_string(sha256_hex(doc_text)) << "\n";
+  }
   std::string sources, how;
   json files = json::array();
   for (const auto& s : d["speeds"]) {

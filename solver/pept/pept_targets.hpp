@@ -100,7 +100,16 @@ std::string speed_json(const SpeedTargets& s, const TargetsSettings& settings);
 std::string merge_speed_document(const std::string& doc, const std::string& speed, const std::string& label,
                                  const std::string& date);
 
-/// The targets TOML (inverse/targets.hpp format) of a document.
-std::string targets_toml(const std::string& doc);
+/// The targets TOML (inverse/targets.hpp format) of a document. `details`, when given, is the
+/// name of the file (beside the TOML) that holds the document; it and the document's sha256
+/// go into [provenance] as `details` and `details_sha256`, so that a reader can tell that the
+/// pair belongs together.
+std::string targets_toml(const std::string& doc, const std::string& details = "");
+
+/// The name of the details file of a document for a targets file with stem `stem`:
+/// `<stem>.details-<first 12 hex digits of the document's sha256>.json`. A new document gets a
+/// new name, so the targets file is the one commit point of a run: it names a details file that
+/// was complete before the targets file was renamed into place (app/cmd_targets.cpp).
+std::string details_file_name(const std::string& stem, const std::string& doc);
 
 }  // namespace drumcal::pept

@@ -131,6 +131,20 @@ TEST(InverseInputs, TargetsValidationNamesFileKeyAndRange) {
   EXPECT_EQ(parse("[[speed]]\nrpm = 20\nangle_of_repose_deg = 30\nangle_sigma_deg = 0.5\n"
                   "profile = [[0.2, -0.1, 0.01], [0.5, 0.05, 0.01]]\n"),
             "NO ERROR");
+
+  // The details document and its checksum go together.
+  auto with_provenance = [](const std::string& extra) {
+    return error_of([&] {
+      parse_targets("[provenance]\nsource = \"test\"\nhow = \"by hand\"\n" + extra +
+                        "[[speed]]\nrpm = 20\nangle_of_repose_deg = 30\nangle_sigma_deg = 0.5\n",
+                    "t.toml", ".");
+    });
+  };
+  e = with_provenance("details = \"t.details-0123456789ab.json\"\n");
+  EXPECT_NE(e.find("t.toml:"), std::string::npos) << e;
+  EXPECT_NE(e.find("provenance.details_sha256"), std::string::npos) << e;
+  EXPECT_NE(e.find("both or neither"), std::string::npos) << e;
+  EXPECT_EQ(with_provenance("details = \"d.json\"\ndetails_sha256 = \"ab\"\n"), "NO ERROR");
 }
 
 TEST(InverseInputs, ProfileCsvWithOwnSigmaPolicy) {

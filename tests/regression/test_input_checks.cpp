@@ -21,6 +21,7 @@
 #include "pept/lagrangian_eulerian.hpp"
 #include "pept/pept_targets.hpp"
 #include "scene/schema.hpp"
+#include "support/targets_details.hpp"
 #include "synthetic_tracer.hpp"
 
 namespace fs = std::filesystem;
@@ -31,6 +32,8 @@ namespace {
 
 const std::string kRoot = DRUMCAL_SOURCE_ROOT;
 std::string data(const std::string& f) { return kRoot + "/tests/data/" + f; }
+using drumcal_test::details_of;
+
 std::string q(const fs::path& p) { return "\"" + p.string() + "\""; }
 
 struct Outcome {
@@ -214,11 +217,11 @@ TEST_F(InputChecks, TracerTimeStampsMustIncreaseUnlessSortTimesIsGiven) {
   EXPECT_EQ(o.status, 0) << o.err;
   EXPECT_NE(o.err.find("--sort-times moved 0 row(s) into time order and dropped 1 repeated time stamp(s)"),
             std::string::npos) << o.err;
-  const auto j = nlohmann::json::parse(std::ifstream(dir_ / "o/t.json"));
+  const auto j = nlohmann::json::parse(std::ifstream(details_of(dir_ / "o/t.toml")));
   EXPECT_EQ(j["speeds"][0]["files"][0]["rows_repeated_time_dropped"], 1);
 }
 
-// --append: refused when the .json that holds the speeds of the TOML is missing (it dropped
+// --append: refused when the details file that holds the speeds of the TOML is missing (it dropped
 // them); a failed speed is not recorded (the next append wrote angle_of_repose_deg = nan).
 TEST_F(InputChecks, TargetsAppendKeepsTheSpeedsAndNeverRecordsAFailedOne) {
   const double w20 = 2.0 * std::acos(-1.0) / 3.0;
@@ -233,10 +236,11 @@ TEST_F(InputChecks, TargetsAppendKeepsTheSpeedsAndNeverRecordsAFailedOne) {
     o << "t_s,x_mm,y_mm,z_mm\n";
     for (int i = 0; i < 4000; ++i) o << 1e-3 * i << "," << 2.0 * std::cos(1e-3 * i) << "," << 2.0 * std::sin(1e-3 * i) << ",0\n";
   }
-  const fs::path out = dir_ / "o/t.toml", js = dir_ / "o/t.json";
+  const fs::path out = dir_ / "o/t.toml";
   const std::string opts = " --no-plots --bootstrap 20 --out " + q(out);
   ASSERT_EQ(run("targets " + q(tr) + " --drum " + q(h20) + opts).status, 0);
   ASSERT_EQ(run("targets " + q(tr) + " --drum " + q(h40) + opts + " --append").status, 0);
+  const fs::path js = details_of(out);
   const auto doc = nlohmann::json::parse(std::ifstream(js));
   ASSERT_EQ(doc["speeds"].size(), 2u);
   // A failed append: exit non-zero, the TOML and the JSON unchanged, a failure record beside.
@@ -244,6 +248,7 @@ TEST_F(InputChecks, TargetsAppendKeepsTheSpeedsAndNeverRecordsAFailedOne) {
   const Outcome f = run("targets " + q(tiny) + " --drum " + q(h60) + opts + " --append");
   EXPECT_NE(f.status, 0) << f.err;
   EXPECT_NE(f.err.find("no angle of repose"), std::string::npos) << f.err;
+  EXPECT_EQ(details_of(out), js);
   EXPECT_EQ(nlohmann::json::parse(std::ifstream(js))["speeds"].size(), 2u);
   EXPECT_TRUE(fs::exists(dir_ / "o/t_60rpm.failed.json"));
   // The next append: still the two speeds plus the new one, no nan anywhere.
@@ -255,8 +260,8 @@ TEST_F(InputChecks, TargetsAppendKeepsTheSpeedsAndNeverRecordsAFailedOne) {
   EXPECT_NE(now.str().find("rpm = 40"), std::string::npos);
   EXPECT_NE(now.str().find("rpm = 60"), std::string::npos);
   EXPECT_NE(before_toml, now.str());
-  // The JSON gone: an append would drop 20, 40 and 60 rpm; refused before any work.
-  fs::remove(js);
+  // The details gone: an append would drop 20, 40 and 60 rpm; refused before any work.
+  fs::remove(details_of(out));
   const Outcome m = run("targets " + q(tr) + " --drum " + q(h20) + opts + " --append");
   EXPECT_EQ(m.status, 2) << m.err;
   EXPECT_NE(m.err.find("--append"), std::string::npos) << m.err;

@@ -16,6 +16,10 @@
 #include <sstream>
 #include <string>
 
+#include <toml++/toml.h>
+
+#include "common/sha256.hpp"
+#include "support/targets_details.hpp"
 #include "synthetic_tracer.hpp"
 
 namespace fs = std::filesystem;
@@ -40,6 +44,12 @@ Outcome run_in(const fs::path& dir, const std::string& args) {
   const int rc = ::pclose(p);
   o.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
   return o;
+}
+
+using drumcal_test::details_of;
+
+nlohmann::json details_json(const fs::path& toml_path) {
+  return nlohmann::json::parse(std::ifstream(details_of(toml_path)));
 }
 
 class TargetsCli : public ::testing::Test {
@@ -105,7 +115,7 @@ TEST_F(TargetsCli, ThreeDrumOrientationsAndBothSensesGiveTheKnownAnswers) {
                                        " --bootstrap 20 --no-plots --out \"" + out.string() + "\"");
     ASSERT_EQ(o.status, 0) << o.out;
     ASSERT_TRUE(fs::exists(out));
-    const auto doc = nlohmann::json::parse(std::ifstream(dir_ / c.name / "targets.json"));
+    const auto doc = details_json(out);
     ASSERT_EQ(doc["speeds"].size(), 1u);
     expect_rigid_bed(doc["speeds"][0], c.sense);
   }
@@ -115,7 +125,7 @@ TEST_F(TargetsCli, ThreeDrumOrientationsAndBothSensesGiveTheKnownAnswers) {
                                          (dir_ / "x_cw.toml").string() + "\" --sense ccw --bootstrap 20 --no-plots --out \"" +
                                          (dir_ / "wrong/targets.toml").string() + "\"");
   if (wrong.status == 0) {
-    const auto doc = nlohmann::json::parse(std::ifstream(dir_ / "wrong/targets.json"));
+    const auto doc = details_json(dir_ / "wrong/targets.toml");
     double u_mid = 0;
     for (const auto& p : doc["speeds"][0]["profile"])
       if (std::abs(p["r_over_R"].get<double>() - 0.7) < 0.03) u_mid = p["u_t"].get<double>();
@@ -134,9 +144,10 @@ TEST_F(TargetsCli, ItsTargetsFileIsFittedWithVerifiedChecksums) {
                                       "bounds = [5.0, 60.0]\nstart = 30.0\n";
   const Outcome f = run_in(dir_, "fit fit.toml --out fitout");
   ASSERT_EQ(f.status, 0) << f.out;
-  EXPECT_NE(f.out.find("(1 file checksum(s) verified)"), std::string::npos) << f.out;
+  // The tracer file and the details document.
+  EXPECT_NE(f.out.find("(2 file checksum(s) verified)"), std::string::npos) << f.out;
   const auto fit = nlohmann::json::parse(std::ifstream(dir_ / "fitout/fit.json"));
-  const auto targets = nlohmann::json::parse(std::ifstream(dir_ / "t/targets.json"));
+  const auto targets = details_json(dir_ / "t/targets.toml");
   const double target = targets["speeds"][0]["angle_of_repose_deg"].get<double>();
   EXPECT_TRUE(std::isfinite(fit["misfit"].get<double>()));
   EXPECT_LT(fit["misfit"].get<double>(), fit["initial_misfit"].get<double>());
@@ -145,4 +156,86 @@ TEST_F(TargetsCli, ItsTargetsFileIsFittedWithVerifiedChecksums) {
   const Outcome g = run_in(dir_, "fit fit.toml --out fitout2");
   EXPECT_NE(g.out.find("sha256"), std::string::npos) << g.out;
   (void)target;
+}
+
+// One commit point per run: the targets file names a content-addressed details file that was
+// complete before the targets file was renamed into place. An append writes a new details
+// file and removes the earlier one; a details file left by a run killed before its commit is
+// never named and goes at the next run; a details file that does not match its checksum is
+// reported by the fit's reader.
+TEST_F(TargetsCli, AppendCommitsANewDetailsFileAndRemovesTheOldOne) {
+  const double omega40 = 40.0 * 2.0 * kPi / 60.0;
+  drumcal_test::write_rigid_bed_tracer(dir_ / "t20.csv", kOmega20, 60.0, {0, 0, 1}, {0, 1, 0});
+  drumcal_test::write_rigid_bed_tracer(dir_ / "t40.csv", omega40, 60.0, {0, 0, 1}, {0, 1, 0});
+  std::ofstream(dir_ / "d20.toml") << "[drum]\nunits = \"mm\"\nradius = 50.0\nrpm = 20.0\n";
+  std::ofstream(dir_ / "d40.toml") << "[drum]\nunits = \"mm\"\nradius = 50.0\nrpm = 40.0\n";
+  const fs::path toml = dir_ / "t/targets.toml";
+  const Outcome o = run_in(dir_, "targets t20.csv --drum d20.toml --bootstrap 20 --no-plots --out t/targets.toml");
+  ASSERT_EQ(o.status, 0) << o.out;
+  const fs::path first = details_of(toml);
+  ASSERT_TRUE(fs::exists(first));
+  EXPECT_EQ(first.filename().string().rfind("targets.details-", 0), 0u) << first;
+  const toml::table t1 = toml::parse_file(toml.string());
+  EXPECT_EQ(t1["provenance"]["details_sha256"].value<std::string>().value_or(""), drumcal::sha256_file(first.string()));
+
+  // A run that ends between its two writes, as a kill there would: the previous targets file
+  // is unchanged and names the previous details file; the new details file is named by nothing.
+  const auto slurp_file = [](const fs::path& p) { std::stringstream ss; ss << std::ifstream(p).rdbuf(); return ss.str(); };
+  const std::string toml_before = slurp_file(toml);
+  ::setenv("DRUMCAL_TARGETS_EXIT_BEFORE_COMMIT", "1", 1);
+  const Outcome k = run_in(dir_, "targets t40.csv --drum d40.toml --bootstrap 20 --no-plots --append --out t/targets.toml");
+  ::unsetenv("DRUMCAL_TARGETS_EXIT_BEFORE_COMMIT");
+  EXPECT_EQ(k.status, 137) << k.out;
+  EXPECT_EQ(slurp_file(toml), toml_before);
+  EXPECT_EQ(details_of(toml), first);
+  EXPECT_TRUE(fs::exists(first));
+  int unnamed = 0;
+  for (const auto& e : fs::directory_iterator(dir_ / "t"))
+    if (e.path() != first && e.path().filename().string().rfind("targets.details-", 0) == 0) ++unnamed;
+  EXPECT_EQ(unnamed, 1);
+  // One more such file, by name only.
+  const fs::path orphan = dir_ / "t/targets.details-0123456789ab.json";
+  std::ofstream(orphan) << "{\"generator\": \"drumcal targets\", \"speeds\": []}";
+  // A file of the user's that only looks similar stays.
+  std::ofstream(dir_ / "t/targets.details-notes.json") << "{}";
+
+  const Outcome a = run_in(dir_, "targets t40.csv --drum d40.toml --bootstrap 20 --no-plots --append --out t/targets.toml");
+  ASSERT_EQ(a.status, 0) << a.out;
+  const fs::path second = details_of(toml);
+  EXPECT_NE(second, first);
+  EXPECT_TRUE(fs::exists(second));
+  EXPECT_FALSE(fs::exists(first)) << "the earlier details file was kept";
+  EXPECT_FALSE(fs::exists(orphan)) << "the uncommitted details file was kept";
+  EXPECT_TRUE(fs::exists(dir_ / "t/targets.details-notes.json"));
+  EXPECT_NE(a.out.find("earlier details file(s) of"), std::string::npos) << a.out;
+  for (const auto& e : fs::directory_iterator(dir_ / "t")) {
+    const std::string name = e.path().filename().string();
+    if (name.rfind("targets.details-", 0) == 0 && name != "targets.details-notes.json")
+      EXPECT_EQ(e.path(), second) << "a details file the targets file does not name: " << name;
+  }
+  const auto doc = details_json(toml);
+  ASSERT_EQ(doc["speeds"].size(), 2u);
+  EXPECT_DOUBLE_EQ(doc["speeds"][0]["rpm"].get<double>(), 20.0);
+  EXPECT_DOUBLE_EQ(doc["speeds"][1]["rpm"].get<double>(), 40.0);
+  const toml::table t2 = toml::parse_file(toml.string());
+  EXPECT_EQ(t2["speed"].as_array()->size(), 2u);
+
+  // The fit's reader verifies the pair; a changed details file is reported.
+  std::ofstream(dir_ / "fit.toml") << "[model]\nname = \"drum_surrogate\"\n[targets]\nfile = \"t/targets.toml\"\n"
+                                      "speeds = [20]\n[[parameter]]\nkey = \"wall.friction_angle_deg\"\n"
+                                      "bounds = [5.0, 60.0]\nstart = 30.0\n";
+  const Outcome f = run_in(dir_, "fit fit.toml --out fitout");
+  ASSERT_EQ(f.status, 0) << f.out;
+  EXPECT_NE(f.out.find("(3 file checksum(s) verified)"), std::string::npos) << f.out;
+  std::ofstream(second, std::ios::app) << " ";
+  const Outcome g = run_in(dir_, "fit fit.toml --out fitout2");
+  EXPECT_NE(g.out.find(second.filename().string()), std::string::npos) << g.out;
+  EXPECT_NE(g.out.find("sha256"), std::string::npos) << g.out;
+
+  // An append whose details file is gone is refused before any work.
+  fs::remove(second);
+  const Outcome m = run_in(dir_, "targets t40.csv --drum d40.toml --bootstrap 20 --no-plots --append --out t/targets.toml");
+  EXPECT_EQ(m.status, 2) << m.out;
+  EXPECT_NE(m.out.find(second.filename().string()), std::string::npos) << m.out;
+  EXPECT_NE(m.out.find("is missing"), std::string::npos) << m.out;
 }
