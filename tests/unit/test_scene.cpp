@@ -245,7 +245,7 @@ TEST(Scene, SpeedDependentTableInterpolatesLinearlyOnlyWhenAsked) {
   EXPECT_NE(m.find("19.9 rpm is outside"), std::string::npos) << m;
   // Without the option (or with "exact") the exact-match rule stays, and the message says how
   // to ask for interpolation.
-  for (const std::string extra : {std::string(), std::string("interpolate = \"exact\"\n")}) {
+  for (const std::string& extra : {std::string(), std::string("interpolate = \"exact\"\n")}) {
     m = error_of([&] { parse_scene_string(table + extra, "exact.toml"); });
     EXPECT_NE(m.find("31.0 rpm is not one of the speeds"), std::string::npos) << m;
     EXPECT_NE(m.find("interpolate = \"linear\""), std::string::npos) << m;
@@ -328,10 +328,15 @@ cold_overrides = ["numerics.revolutions=4"]
     for (size_t k = 0; k < r.parameters.size(); ++k) {
       const auto& p = r.parameters[k];
       if (p.rpm && *p.rpm != rpm) continue;
-      if (p.key == "models.friction.k_lo") EXPECT_DOUBLE_EQ(s.models.friction.k_lo, r.x[k]) << rpm;
-      if (p.key == "wall.specularity") EXPECT_DOUBLE_EQ(s.wall.specularity, r.x[k]);
-      if (p.key == "wall.friction_angle_deg")
+      if (p.key == "models.friction.k_lo") {
+        EXPECT_DOUBLE_EQ(s.models.friction.k_lo, r.x[k]) << rpm;
+      }
+      if (p.key == "wall.specularity") {
+        EXPECT_DOUBLE_EQ(s.wall.specularity, r.x[k]);
+      }
+      if (p.key == "wall.friction_angle_deg") {
         EXPECT_NEAR(s.wall.friction_angle_rad, r.x[k] * kDeg, 1e-12);
+      }
     }
   }
   // The fitted per-speed k_lo replaced case 06's own table (0.35 / 0.40 / 0.50), and the table
