@@ -48,6 +48,8 @@ target_link_libraries(drumcal_klu INTERFACE ${KLU_LIBRARY} ${BTF_LIBRARY} ${AMD_
 
 add_subdirectory(common)
 add_subdirectory(solver)
+add_subdirectory(fidelity)
+add_subdirectory(pept)
 add_subdirectory(inverse)
 add_subdirectory(uq)
 add_subdirectory(app)

@@ -2,7 +2,7 @@
 /// `drumcal fidelity SCENE [--set key=value]... [--rpm R] [--reference DIR]
 ///  [--rung "NAME: key=value, key=value"]... [--out DIR] [--jobs N] [--resume] [--noise KEY[=REL]] [--quiet]`
 ///
-/// The fidelity ladder (solver/fidelity/ladder.hpp): runs the reference (the scene as it is, or
+/// The fidelity ladder (fidelity/ladder.hpp): runs the reference (the scene as it is, or
 /// an existing `drumcal run` folder) and each rung (the scene plus the rung's overrides) as
 /// `drumcal run` does, up to N at a time, and writes DIR/ladder.csv, ladder.json and ladder.png:
 /// angle error, profile RMS and active layer error against wall time, with the Pareto front.

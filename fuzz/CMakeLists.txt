@@ -30,7 +30,7 @@ add_library(drumcal_fuzz_parsers STATIC
   # targets (and the SHA-256 of the provenance files), PEPT drum header
   ${root}/inverse/targets.cpp
   ${root}/common/sha256.cpp
-  ${root}/solver/pept/tracer_data.cpp
+  ${root}/pept/tracer_data.cpp
   # fit spec (model names of the analytic test models)
   ${root}/inverse/fit_spec.cpp
   ${root}/inverse/analytic_models.cpp

@@ -16,7 +16,7 @@ function(drumcal_test_folder folder)
   add_executable(${target} ${sources})
   # the project root too, so tests may name a library header by its folder ("inverse/targets.hpp")
   target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR})
-  target_link_libraries(${target} PRIVATE drumcal_uq drumcal_inverse drumcal_solver GTest::gtest_main
+  target_link_libraries(${target} PRIVATE drumcal_uq drumcal_inverse drumcal_fidelity drumcal_pept drumcal_solver GTest::gtest_main
                         nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
   target_compile_definitions(${target} PRIVATE
     DRUMCAL_SOURCE_ROOT="${DRUMCAL_SOURCE_ROOT}" DRUMCAL_BINARY="${DRUMCAL_BINARY}"

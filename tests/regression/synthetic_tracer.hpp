@@ -15,7 +15,7 @@ namespace drumcal_test {
 /// Rigid rotation of a flat bed (surface at `surface_deg`, rising toward the rising wall) seen
 /// by one tracer on passive arcs, 1 ms samples, 0.5 mm noise, written in mm in the laboratory
 /// frame of a drum whose axis is `axis` and whose vertical is `up` (the cross-section frame of
-/// solver/pept/tracer_data.hpp: ey = up, ex = ey x axis). `omega` is the signed speed in that
+/// pept/tracer_data.hpp: ey = up, ex = ey x axis). `omega` is the signed speed in that
 /// frame (< 0: "cw" seen from the +axis side).
 inline void write_rigid_bed_tracer(const std::filesystem::path& file, double omega, double seconds, const Eigen::Vector3d& axis,
                             const Eigen::Vector3d& up, double surface_deg = 30.0, unsigned seed = 3) {

@@ -1,4 +1,4 @@
-// The fidelity ladder's pure parts (solver/fidelity/ladder.hpp): the Pareto front on hand-made
+// The fidelity ladder's pure parts (fidelity/ladder.hpp): the Pareto front on hand-made
 // tables, the profile RMS difference, the --rung text and the default ladder.
 #include <gtest/gtest.h>
 

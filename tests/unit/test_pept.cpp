@@ -1,4 +1,4 @@
-// PEPT processing (solver/pept): checksums, the velocity fit, and synthetic trajectories with
+// PEPT processing (pept/): checksums, the velocity fit, and synthetic trajectories with
 // known answers (rigid rotation; a piecewise passive-arc + active-layer path with a known
 // surface angle and layer depth), with 0.5 mm location noise; the targets file parses with the
 // fit's reader (inverse/targets.hpp).
