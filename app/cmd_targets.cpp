@@ -19,7 +19,7 @@
 #include "output/vtk_writer.hpp"
 #include "pept/pept_targets.hpp"
 #include "common/input_error.hpp"
-#include "scene/input_file.hpp"
+#include "common/input_file.hpp"
 #include "scene/schema.hpp"
 
 namespace drumcal::app {

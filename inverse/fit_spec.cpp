@@ -13,7 +13,7 @@
 #include "analytic_models.hpp"
 #include "common/input_error.hpp"
 #include "common/toml_input.hpp"
-#include "scene/input_file.hpp"
+#include "common/input_file.hpp"
 
 namespace drumcal::inverse {
 

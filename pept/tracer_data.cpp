@@ -10,7 +10,7 @@
 
 #include "common/input_error.hpp"
 #include "common/toml_input.hpp"
-#include "scene/input_file.hpp"
+#include "common/input_file.hpp"
 #include "scene/scene.hpp"
 
 namespace drumcal::pept {

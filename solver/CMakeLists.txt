@@ -1,5 +1,7 @@
 # drumcal::solver — the forward model: scene, closures, mesh, two-fluid solver, diagnostics,
 # output. Depends on Eigen and SUNDIALS; toml++ only in scene/scene_toml.cpp (private).
+# Code outside solver/ includes only the headers listed in public_headers.txt (test
+# layering.include_rule, cmake/check_includes.cmake).
 file(GLOB_RECURSE DRUMCAL_SOLVER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(drumcal_solver STATIC ${DRUMCAL_SOLVER_SOURCES})
 add_library(drumcal::solver ALIAS drumcal_solver)

@@ -30,3 +30,14 @@ endfunction()
 foreach(folder unit verification regression inverse uq mpi slow)
   drumcal_test_folder(${folder})
 endforeach()
+
+# The layering rule (cmake/check_includes.cmake): on the tree, and on fixtures that break it
+# (each of the three arrows must be reported, and nothing else).
+set(check_includes ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -P ${PROJECT_SOURCE_DIR}/cmake/check_includes.cmake)
+add_test(NAME layering.include_rule COMMAND ${check_includes})
+add_test(NAME layering.check_finds_violations
+         COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -DFIXTURES=${CMAKE_CURRENT_SOURCE_DIR}/data/layering
+                 -P ${PROJECT_SOURCE_DIR}/cmake/check_includes.cmake)
+set_tests_properties(layering.include_rule layering.check_finds_violations PROPERTIES LABELS unit)
+set_tests_properties(layering.check_finds_violations PROPERTIES PASS_REGULAR_EXPRESSION
+  "solver/cycle.cpp:3: folder 'solver' includes 'pept/tracer_data.hpp'.*inverse/upward.cpp:3: folder 'inverse' includes 'uq/study.hpp'.*app/internal.cpp:4: folder 'app' includes solver-internal header 'core/two_fluid_solver.hpp'.*layering: 3 include\\(s\\) break the rule")

@@ -15,7 +15,7 @@
 
 #include "common/input_error.hpp"
 #include "common/toml_input.hpp"
-#include "scene/input_file.hpp"
+#include "common/input_file.hpp"
 
 namespace drumcal::uq {
 

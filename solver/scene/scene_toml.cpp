@@ -13,7 +13,7 @@
 #include <map>
 #include <sstream>
 
-#include "scene/input_file.hpp"
+#include "common/input_file.hpp"
 #include "scene/scene_io.hpp"
 
 namespace drumcal {
