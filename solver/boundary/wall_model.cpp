@@ -1,8 +1,9 @@
 #include "boundary/wall_model.hpp"
 
+#include "scene/choices.hpp"
+
 #include <cmath>
 #include <functional>
-#include <map>
 #include <stdexcept>
 
 namespace drumcal {
@@ -39,6 +40,7 @@ class NoSlipWall final : public WallModel {
     return r;
   }
   std::string name() const override { return "no_slip"; }
+  bool imposes_no_slip() const override { return true; }
 };
 
 class FreeSlipWall final : public WallModel {
@@ -49,7 +51,10 @@ class FreeSlipWall final : public WallModel {
 
 class JohnsonJacksonWall final : public WallModel {
  public:
-  explicit JohnsonJacksonWall(const WallParameters& p) : p_(p), tan_delta_(std::tan(p.spec.friction_angle_rad)) {}
+  explicit JohnsonJacksonWall(const WallParameters& p)
+      : p_(p),
+        tan_delta_(std::tan(p.spec.friction_angle_rad)),
+        theta_flux_(wall_theta_fluxes().get(p.spec.theta_flux)) {}
   WallResponse evaluate(const WallState& s) const override {
     WallResponse r;
     const double u_eps = p_.reg.slip_smoothing_ms;
@@ -66,7 +71,7 @@ class JohnsonJacksonWall final : public WallModel {
       r.dtau_dslip += -s.normal_stress * tan_delta_ * u_eps * u_eps / (q * std::sqrt(q));
     }
     r.tau = r.tau_collisional + r.tau_frictional;
-    if (p_.spec.theta_flux == "johnson_jackson") {
+    if (theta_flux_ == WallThetaFlux::kJohnsonJackson) {
       // With the collisional part off (phi taken as 0 in the production term) only the
       // dissipation by inelastic wall collisions remains.
       const double phi = p_.spec.collisional ? p_.spec.specularity : 0.0;
@@ -80,34 +85,25 @@ class JohnsonJacksonWall final : public WallModel {
  private:
   WallParameters p_;
   double tan_delta_;
+  WallThetaFlux theta_flux_;
 };
-
-using Maker = std::function<std::unique_ptr<WallModel>(const WallParameters&)>;
-const std::map<std::string, Maker>& registry() {
-  static const std::map<std::string, Maker> r = {
-      {"no_slip", [](const WallParameters&) { return std::make_unique<NoSlipWall>(); }},
-      {"free_slip", [](const WallParameters&) { return std::make_unique<FreeSlipWall>(); }},
-      {"johnson_jackson", [](const WallParameters& p) { return std::make_unique<JohnsonJacksonWall>(p); }},
-  };
-  return r;
-}
 
 }  // namespace
 
-std::vector<std::string> wall_model_names() {
-  std::vector<std::string> n;
-  for (const auto& [k, v] : registry()) n.push_back(k);
-  return n;
+const Registry<WallModelMaker>& wall_models() {
+  using P = const WallParameters&;
+  static const Registry<WallModelMaker> r(
+      "wall model",
+      {{"free_slip", [](P) { return std::make_unique<FreeSlipWall>(); }, {"free-slip"}},
+       {"johnson_jackson", [](P p) { return std::make_unique<JohnsonJacksonWall>(p); }, {"johnson-jackson"}},
+       {"no_slip", [](P) { return std::make_unique<NoSlipWall>(); }, {"no-slip"}}});
+  return r;
 }
 
+std::vector<std::string> wall_model_names() { return wall_models().names(); }
+
 std::unique_ptr<WallModel> make_wall_model(const std::string& name, const WallParameters& p) {
-  const auto it = registry().find(name);
-  if (it == registry().end()) {
-    std::string valid;
-    for (const auto& n : wall_model_names()) valid += (valid.empty() ? "" : ", ") + n;
-    throw std::invalid_argument("unknown wall model '" + name + "' (valid: " + valid + ")");
-  }
-  return it->second(p);
+  return wall_models().get(name)(p);
 }
 
 }  // namespace drumcal

@@ -22,10 +22,12 @@
 /// which uses the granular pressure as its frictional pressure, p_s at the wall is taken. The study
 /// does not say which; this is our interpretation (physics notes, section 3), applied by the
 /// solver when it builds WallState::normal_stress.
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
 
+#include "common/registry.hpp"
 #include "scene/scene.hpp"
 
 namespace drumcal {
@@ -52,6 +54,8 @@ class WallModel {
   virtual ~WallModel() = default;
   virtual WallResponse evaluate(const WallState& s) const = 0;
   virtual std::string name() const = 0;
+  /// True for the no-slip wall: the solids velocity at the wall is the wall's.
+  virtual bool imposes_no_slip() const { return false; }
 };
 
 struct WallParameters {
@@ -63,6 +67,9 @@ struct WallParameters {
 
 std::unique_ptr<WallModel> make_wall_model(const std::string& name, const WallParameters& p);
 std::vector<std::string> wall_model_names();
+using WallModelMaker = std::function<std::unique_ptr<WallModel>(const WallParameters&)>;
+/// Every solids wall model, by name and alias.
+const Registry<WallModelMaker>& wall_models();
 
 namespace jj_wall {
 /// Collisional part of Eq. (26) [Pa].

@@ -2,8 +2,9 @@
 
 namespace drumcal {
 
-double wall_normal_stress(const std::string& friction_model, double p_s, double p_fr) {
-  return friction_model == "johnson_jackson" ? p_fr : p_s;
+NormalStressSource wall_normal_stress_source(const std::string& friction_model) {
+  return friction_model == "johnson_jackson" ? NormalStressSource::kFrictionalPressure
+                                             : NormalStressSource::kGranularPressure;
 }
 
 }  // namespace drumcal

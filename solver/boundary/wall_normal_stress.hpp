@@ -13,7 +13,17 @@
 
 namespace drumcal {
 
+/// Which stress N_f is, resolved once from the frictional model's name.
+enum class NormalStressSource { kGranularPressure, kFrictionalPressure };
+/// kFrictionalPressure for friction_model == "johnson_jackson", else kGranularPressure.
+NormalStressSource wall_normal_stress_source(const std::string& friction_model);
+/// p_fr or p_s [Pa], as `source` says.
+inline double wall_normal_stress(NormalStressSource source, double p_s, double p_fr) {
+  return source == NormalStressSource::kFrictionalPressure ? p_fr : p_s;
+}
 /// p_fr when friction_model == "johnson_jackson", else p_s [Pa].
-double wall_normal_stress(const std::string& friction_model, double p_s, double p_fr);
+inline double wall_normal_stress(const std::string& friction_model, double p_s, double p_fr) {
+  return wall_normal_stress(wall_normal_stress_source(friction_model), p_s, p_fr);
+}
 
 }  // namespace drumcal

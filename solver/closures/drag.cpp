@@ -2,7 +2,6 @@
 
 #include <cmath>
 #include <functional>
-#include <map>
 #include <stdexcept>
 
 namespace drumcal {
@@ -57,31 +56,18 @@ class ErgunDrag final : public DragModel {
   std::string name() const override { return "ergun"; }
 };
 
-// The registry lists every model explicitly (Cantera style: no static self-registration).
-const std::map<std::string, std::function<std::unique_ptr<DragModel>()>>& registry() {
-  static const std::map<std::string, std::function<std::unique_ptr<DragModel>()>> r = {
-      {"gidaspow", [] { return std::make_unique<GidaspowDrag>(); }},
-      {"wen_yu", [] { return std::make_unique<WenYuDrag>(); }},
-      {"ergun", [] { return std::make_unique<ErgunDrag>(); }},
-  };
-  return r;
-}
 }  // namespace
 
-std::vector<std::string> drag_model_names() {
-  std::vector<std::string> n;
-  for (const auto& [k, v] : registry()) n.push_back(k);
-  return n;
+const Registry<DragMaker>& drag_models() {
+  static const Registry<DragMaker> r(
+      "drag model", {{"ergun", [] { return std::make_unique<ErgunDrag>(); }},
+                     {"gidaspow", [] { return std::make_unique<GidaspowDrag>(); }},
+                     {"wen_yu", [] { return std::make_unique<WenYuDrag>(); }, {"wen-yu"}}});
+  return r;
 }
 
-std::unique_ptr<DragModel> make_drag_model(const std::string& name) {
-  const auto it = registry().find(name);
-  if (it == registry().end()) {
-    std::string valid;
-    for (const auto& n : drag_model_names()) valid += (valid.empty() ? "" : ", ") + n;
-    throw std::invalid_argument("unknown drag model '" + name + "' (valid: " + valid + ")");
-  }
-  return it->second();
-}
+std::vector<std::string> drag_model_names() { return drag_models().names(); }
+
+std::unique_ptr<DragModel> make_drag_model(const std::string& name) { return drag_models().get(name)(); }
 
 }  // namespace drumcal

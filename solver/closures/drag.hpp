@@ -3,9 +3,12 @@
 /// Gas-solid momentum exchange coefficient K_sg [kg m-3 s-1] (study, Eqs. 4-5; Gidaspow:
 /// Ergun for alpha_g <= 0.8, Wen and Yu above, as in Fluent's theory guide).
 /// Inputs: alpha_s [-], rho_g [kg m-3], mu_g [Pa s], d_s [m], slip = |v_s - v_g| [m s-1].
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
+
+#include "common/registry.hpp"
 
 namespace drumcal {
 
@@ -32,6 +35,9 @@ class DragModel {
 /// Factory: "gidaspow", "wen_yu", "ergun". Unknown names throw std::invalid_argument listing the
 /// valid ones.
 std::unique_ptr<DragModel> make_drag_model(const std::string& name);
+using DragMaker = std::function<std::unique_ptr<DragModel>()>;
+/// Every drag model, by name and alias.
+const Registry<DragMaker>& drag_models();
 std::vector<std::string> drag_model_names();
 
 }  // namespace drumcal

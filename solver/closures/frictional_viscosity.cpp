@@ -4,7 +4,6 @@
 #include <cmath>
 #include <functional>
 #include <limits>
-#include <map>
 #include <stdexcept>
 
 namespace drumcal {
@@ -195,35 +194,25 @@ class MuIViscosity final : public FrictionalViscosity {
   BarkerGrayJunction junction_{0.0, 0.0};
 };
 
-using Maker = std::function<std::unique_ptr<FrictionalViscosity>(const FrictionalParameters&)>;
-const std::map<std::string, Maker>& registry() {
-  static const std::map<std::string, Maker> r = {
-      {"none", [](const FrictionalParameters&) { return std::make_unique<NoFrictionalViscosity>(); }},
-      {"schaeffer", [](const FrictionalParameters& p) { return std::make_unique<SchaefferViscosity>(p); }},
-      {"johnson_jackson", [](const FrictionalParameters& p) { return std::make_unique<JohnsonJacksonViscosity>(p); }},
-      {"proposed", [](const FrictionalParameters& p) { return std::make_unique<ProposedViscosity>(p); }},
-      {"mu_i", [](const FrictionalParameters& p) { return std::make_unique<MuIViscosity>(p); }},
-  };
+}  // namespace
+
+const Registry<FrictionalViscosityMaker>& frictional_viscosities() {
+  using P = const FrictionalParameters&;
+  static const Registry<FrictionalViscosityMaker> r(
+      "frictional viscosity model",
+      {{"johnson_jackson", [](P p) { return std::make_unique<JohnsonJacksonViscosity>(p); }, {"johnson-jackson"}},
+       {"mu_i", [](P p) { return std::make_unique<MuIViscosity>(p); }, {"mu(I)"}},
+       {"none", [](P) { return std::make_unique<NoFrictionalViscosity>(); }},
+       {"proposed", [](P p) { return std::make_unique<ProposedViscosity>(p); }},
+       {"schaeffer", [](P p) { return std::make_unique<SchaefferViscosity>(p); }}});
   return r;
 }
 
-}  // namespace
-
-std::vector<std::string> frictional_viscosity_names() {
-  std::vector<std::string> n;
-  for (const auto& [k, v] : registry()) n.push_back(k);
-  return n;
-}
+std::vector<std::string> frictional_viscosity_names() { return frictional_viscosities().names(); }
 
 std::unique_ptr<FrictionalViscosity> make_frictional_viscosity(const std::string& name,
                                                                const FrictionalParameters& p) {
-  const auto it = registry().find(name);
-  if (it == registry().end()) {
-    std::string valid;
-    for (const auto& n : frictional_viscosity_names()) valid += (valid.empty() ? "" : ", ") + n;
-    throw std::invalid_argument("unknown frictional viscosity model '" + name + "' (valid: " + valid + ")");
-  }
-  return it->second(p);
+  return frictional_viscosities().get(name)(p);
 }
 
 }  // namespace drumcal

@@ -34,10 +34,12 @@
 /// continued linearly above g0_alpha_ratio * alpha_max (the same packing ratio as g0). mu_i uses
 /// the same i2d_floor_s2 in a smooth form, |gamma_dot| = 2 sqrt(I2D + i2d_floor_s2) (differentiable
 /// at I2D = 0, for Newton), and, with mu_i_barker_gray, the Barker-Gray form below I_1^N.
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
 
+#include "common/registry.hpp"
 #include "scene/scene.hpp"
 
 namespace drumcal {
@@ -76,10 +78,14 @@ struct FrictionalParameters {
   double rho_s = 2500.0;   ///< particles.density_kgm3 (mu_i's inertial number)
 };
 
-/// Factory (one small registry, every model listed explicitly).
+/// Factory: frictional_viscosities() (every model listed explicitly).
 std::unique_ptr<FrictionalViscosity> make_frictional_viscosity(const std::string& name,
                                                                const FrictionalParameters& p);
 std::vector<std::string> frictional_viscosity_names();
+using FrictionalViscosityMaker =
+    std::function<std::unique_ptr<FrictionalViscosity>(const FrictionalParameters&)>;
+/// Every frictional viscosity model, by name and alias.
+const Registry<FrictionalViscosityMaker>& frictional_viscosities();
 
 /// The proposed model's two-branch coefficient k(alpha_s) [s] (Eq. 25, study 3.1).
 double proposed_k(double alpha_s, double k_lo, double k_hi, double alpha_split, double blend_width);

@@ -6,6 +6,7 @@
 #include <cstdio>
 
 #include "core/steady_solver.hpp"
+#include "scene/choices.hpp"
 #include "common/progress.hpp"
 
 namespace drumcal {
@@ -53,7 +54,7 @@ bool initialise_run(TwoFluidSolver& solver, const Scene& scene, const RunOptions
     solver.refresh_closures();
     return true;
   }
-  if (scene.numerics.initial_bed == "lithostatic")
+  if (initial_beds().get(scene.numerics.initial_bed) == InitialBed::kLithostatic)
     solver.initialise_lithostatic_bed();
   else
     solver.initialise_flat_bed();
@@ -110,7 +111,7 @@ RunResult run_steady(const Scene& scene, const RunOptions& options) {
 }
 
 RunResult run_transient(const Scene& scene, const RunOptions& options) {
-  if (scene.numerics.mode == "steady") return run_steady(scene, options);
+  if (run_modes().get(scene.numerics.mode) == RunMode::kSteady) return run_steady(scene, options);
   const auto t_start = std::chrono::steady_clock::now();
   RunResult res;
   TwoFluidSolver solver(scene);

@@ -13,6 +13,7 @@
 #include <sunlinsol/sunlinsol_spgmr.h>
 
 #include "common/progress.hpp"
+#include "scene/choices.hpp"
 
 namespace drumcal {
 
@@ -306,7 +307,7 @@ SteadyReport solve_steady(TwoFluidSolver& solver, bool warm, bool progress) {
   ctx.map = &map;
   ctx.dt = dt;
   ctx.theta_min = num.regularisation.theta_min_m2s2;
-  ctx.newton = num.steady_method == "newton_krylov";
+  ctx.newton = steady_methods().get(num.steady_method) == SteadyMethod::kNewtonKrylov;
   ctx.report = &rep;
   ctx.progress = &line;
   ctx.max_evaluations = num.max_steady_iterations + static_cast<int>(rep.spinup_steps);

@@ -170,6 +170,10 @@ TwoFluidSolver::TwoFluidSolver(const Scene& scene, DrumMesh mesh)
                                                scene_.particles.density_kgm3, scene_.wall,
                                                scene_.numerics.regularisation});
   drag_ = make_drag_model(scene_.models.drag.model);
+  theta_form_ = granular_temperature_forms().get(scene_.models.granular_temperature.model);
+  convection_ = convection_schemes().get(scene_.numerics.convection_scheme);
+  solids_no_slip_ = wall_->imposes_no_slip();
+  wall_n_f_ = wall_normal_stress_source(scene_.models.friction.model);
   num_stab_ = scene_.numerics.stress_stabilisation;
   const int n = mesh_.num_cells();
   f_.resize(n);
@@ -213,7 +217,7 @@ WallResponse TwoFluidSolver::wall_response(const Face& fc, double& slip) const {
   const Eigen::Vector2d uw = wall_velocity(fc.centre);
   const Eigen::Vector2d t(-fc.normal.y(), fc.normal.x());  // direction of counter-clockwise motion
   slip = Eigen::Vector2d(f_.us_x[P] - uw.x(), f_.us_y[P] - uw.y()).dot(t) + wall_slip_offset(fc);
-  const double n_f = wall_normal_stress(scene_.models.friction.model, k.p_kin, k.p_fr);
+  const double n_f = wall_normal_stress(wall_n_f_, k.p_kin, k.p_fr);
   return wall_->evaluate({std::max(f_.alpha_s[P], 0.0), k.g0, k.theta, slip, n_f});
 }
 
@@ -322,12 +326,11 @@ double TwoFluidSolver::solids_volume() const {
 /// kind 4/5: gas velocity x/y (no-slip: wall velocity).
 void TwoFluidSolver::gradients(const Eigen::VectorXd& q, std::vector<Eigen::Vector2d>& g,
                                int kind) const {
-  const bool solids_no_slip = scene_.wall.solids == "no_slip";
   g = gauss_gradient(mesh_, [&](const Face& fc) {
     const int P = fc.owner, N = fc.neighbour;
     if (N >= 0) return fc.weight * q[P] + (1 - fc.weight) * q[N];
     const bool solids_velocity = kind == 2 || kind == 3;
-    if (solids_velocity && solids_no_slip) return wall_velocity(fc.centre)[kind - 2];
+    if (solids_velocity && solids_no_slip_) return wall_velocity(fc.centre)[kind - 2];
     // pressures, and the solids velocity at a slip wall with numerics.wall_slip_extrapolation (a
     // zero normal gradient biases the wall ring's strain by omega in rigid rotation): the cell
     // value extrapolated with the previous gradient
@@ -341,7 +344,7 @@ void TwoFluidSolver::gradients(const Eigen::VectorXd& q, std::vector<Eigen::Vect
 void TwoFluidSolver::update_closures(bool update_theta) {
   gradients(f_.us_x, grad_usx_, 2);
   gradients(f_.us_y, grad_usy_, 3);
-  if (scene_.numerics.convection_scheme == "linear_upwind" || scene_.numerics.wall_slip_extrapolation) {
+  if (convection_ == ConvectionScheme::kLinearUpwind || scene_.numerics.wall_slip_extrapolation) {
     lgrad_usx_ = barth_jespersen(mesh_, f_.us_x, grad_usx_);
     lgrad_usy_ = barth_jespersen(mesh_, f_.us_y, grad_usy_);
   }
@@ -381,7 +384,7 @@ void TwoFluidSolver::compute_closures(bool update_theta) {
   const auto& reg = scene_.numerics.regularisation;
   const double rho = P.density_kgm3, d = P.diameter_m, e = P.restitution, amax = P.alpha_max;
   const double rho_g = scene_.gas.density_kgm3, mu_g = scene_.gas.viscosity_pas;
-  const bool algebraic = scene_.models.granular_temperature.model == "algebraic";
+  const bool algebraic = theta_form_ == GranularTemperatureForm::kAlgebraic;
   const int n = mesh_.num_cells();
   for (int c = 0; c < n; ++c) {
     Cell& k = cell_[c];
@@ -628,7 +631,7 @@ void TwoFluidSolver::predict_momentum(bool solids, double dt, const FlowField& o
   const std::vector<Eigen::Vector2d> R = reconstruct(vf);
 
   // Limited velocity gradients (linear upwind only): the solids' from update_closures, the gas's here.
-  const bool linear_upwind = scene_.numerics.convection_scheme == "linear_upwind";
+  const bool linear_upwind = convection_ == ConvectionScheme::kLinearUpwind;
   std::vector<Eigen::Vector2d> gas_lgx, gas_lgy;
   if (linear_upwind && !solids) {
     gas_lgx = barth_jespersen(mesh_, ux, gx);
@@ -1078,7 +1081,7 @@ StepReport TwoFluidSolver::advance(double dt) {
       }
       for (int c = 0; c < n; ++c) cell_[c].p_s = solids_pressure_at(c, f_.alpha_s[c]).value;
     }
-    if (scene_.models.granular_temperature.model == "transport") {
+    if (theta_form_ == GranularTemperatureForm::kTransport) {
       const double t4 = now_s();
       solve_theta_transport(dt, old);
       times_.theta += now_s() - t4;

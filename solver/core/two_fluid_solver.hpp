@@ -46,7 +46,9 @@
 #include "closures/drag.hpp"
 #include "closures/frictional_viscosity.hpp"
 #include "core/flow_field.hpp"
+#include "boundary/wall_normal_stress.hpp"
 #include "mesh/drum_mesh.hpp"
+#include "scene/choices.hpp"
 #include "scene/scene.hpp"
 
 namespace drumcal {
@@ -170,6 +172,11 @@ class TwoFluidSolver {
   std::unique_ptr<FrictionalViscosity> friction_;
   std::unique_ptr<WallModel> wall_;
   std::unique_ptr<DragModel> drag_;
+  // The scene's named choices, resolved once at construction (the step compares no names).
+  GranularTemperatureForm theta_form_ = GranularTemperatureForm::kAlgebraic;
+  ConvectionScheme convection_ = ConvectionScheme::kUpwind;
+  bool solids_no_slip_ = false;  ///< wall.solids imposes no slip
+  NormalStressSource wall_n_f_ = NormalStressSource::kGranularPressure;  ///< N_f of Eq. 26
   std::vector<Cell> cell_;
   std::vector<Eigen::Vector2d> grad_usx_, grad_usy_, grad_ugx_, grad_ugy_;
   std::vector<Eigen::Vector2d> lgrad_usx_, lgrad_usy_;  ///< Barth-Jespersen limited solids velocity gradients

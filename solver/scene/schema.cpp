@@ -11,6 +11,7 @@
 #include "closures/drag.hpp"
 #include "closures/frictional_viscosity.hpp"
 #include "common/input_error.hpp"
+#include "scene/choices.hpp"
 
 namespace drumcal {
 namespace {
@@ -81,11 +82,14 @@ KeyInfo string_key(std::string path, std::string* (*s)(Scene&), std::string doc)
   return k;
 }
 
-KeyInfo enum_key(std::string path, std::string* (*s)(Scene&), std::vector<std::string> choices,
+/// An enum key's names and aliases are those of its registry (common/registry.hpp).
+template <class Value>
+KeyInfo enum_key(std::string path, std::string* (*s)(Scene&), const Registry<Value>& registry,
                  std::string doc) {
   KeyInfo k = string_key(std::move(path), s, std::move(doc));
   k.type = KeyType::kEnum;
-  k.choices = std::move(choices);
+  k.choices = registry.names();
+  k.aliases = registry.aliases();
   return k;
 }
 
@@ -122,19 +126,20 @@ std::vector<KeyInfo> build_keys() {
   k.push_back(float_key("gas.viscosity_pas", DRUMCAL_MEMBER(gas.viscosity_pas), "Pa s", positive,
                         "gas dynamic viscosity mu_g (air: 1.8e-5)"));
   // --- models -------------------------------------------------------------------------------
-  k.push_back(enum_key("models.drag.model", DRUMCAL_MEMBER(models.drag.model), drag_model_names(),
+  k.push_back(enum_key("models.drag.model", DRUMCAL_MEMBER(models.drag.model), drag_models(),
                        "gas-solid drag K_sg: gidaspow = Ergun for alpha_g <= 0.8, Wen-Yu above "
                        "(Eqs. 4-5)"));
   k.push_back(enum_key("models.radial_distribution.model",
-                       DRUMCAL_MEMBER(models.radial_distribution.model), {"ogawa"},
-                       "radial distribution g0: ogawa = Eq. 18, regularised near alpha_max"));
+                       DRUMCAL_MEMBER(models.radial_distribution.model), radial_distributions(),
+                       "radial distribution g0: ogawa = Eq. 18, regularised near alpha_max (the only "
+                       "model; kept so that resolved scenes load)"));
   k.push_back(enum_key("models.granular_temperature.model",
                        DRUMCAL_MEMBER(models.granular_temperature.model),
-                       {"algebraic", "transport"},
+                       granular_temperature_forms(),
                        "granular temperature: transport = Eq. 13; algebraic = local balance of "
                        "production and dissipation"));
   k.push_back(enum_key("models.friction.model", DRUMCAL_MEMBER(models.friction.model),
-                       frictional_viscosity_names(),
+                       frictional_viscosities(),
                        "frictional viscosity: none, schaeffer (Eq. 19), johnson_jackson "
                        "(Eqs. 23-24), proposed (Eq. 25), mu_i (mu(I) rheology, Jop et al. 2006)"));
   k.push_back(float_key("models.friction.k_lo", DRUMCAL_MEMBER(models.friction.k_lo), "s",
@@ -174,7 +179,7 @@ std::vector<KeyInfo> build_keys() {
                         "mu_i: inertial number I_0 of mu(I) = mu_s + (mu_2 - mu_s)/(1 + I_0/I) (glass "
                         "beads, Jop et al. 2005: 0.279)"));
   // --- wall ---------------------------------------------------------------------------------
-  k.push_back(enum_key("wall.solids", DRUMCAL_MEMBER(wall.solids), wall_model_names(),
+  k.push_back(enum_key("wall.solids", DRUMCAL_MEMBER(wall.solids), wall_models(),
                        "solids wall condition: no_slip, free_slip, johnson_jackson (Eq. 26)"));
   k.push_back(bool_key("wall.collisional", DRUMCAL_MEMBER(wall.collisional),
                        "johnson_jackson wall: collisional (specularity) part of Eq. 26 on/off"));
@@ -188,20 +193,20 @@ std::vector<KeyInfo> build_keys() {
   k.push_back(float_key("wall.restitution", DRUMCAL_MEMBER(wall.restitution), "-", closed01,
                         "particle-wall restitution e_w of the granular-energy wall flux"));
   k.push_back(enum_key("wall.theta_flux", DRUMCAL_MEMBER(wall.theta_flux),
-                       {"johnson_jackson", "zero"},
+                       wall_theta_fluxes(),
                        "granular-energy wall flux: johnson_jackson or zero"));
-  k.push_back(enum_key("wall.gas", DRUMCAL_MEMBER(wall.gas), {"no_slip"},
-                       "gas wall condition"));
+  k.push_back(enum_key("wall.gas", DRUMCAL_MEMBER(wall.gas), gas_walls(),
+                       "gas wall condition (the only one; kept so that resolved scenes load)"));
   // --- operation ----------------------------------------------------------------------------
   k.push_back(float_key("operation.rpm", DRUMCAL_MEMBER(operation.rpm), "rpm",
                         Range{-200.0, false, 200.0, false},
                         "drum speed; positive = counter-clockwise seen from the front, the bed "
                         "climbs the wall at x > 0 (study: 20, 42, 65)"));
   // --- numerics -----------------------------------------------------------------------------
-  k.push_back(enum_key("numerics.mode", DRUMCAL_MEMBER(numerics.mode), {"steady", "transient"},
+  k.push_back(enum_key("numerics.mode", DRUMCAL_MEMBER(numerics.mode), run_modes(),
                        "transient (time-averaged run) or steady (direct steady solve)"));
   k.push_back(enum_key("numerics.initial_bed", DRUMCAL_MEMBER(numerics.initial_bed),
-                       {"uniform", "lithostatic"},
+                       initial_beds(),
                        "initial flat bed: uniform at particles.alpha_init (the study) or in "
                        "equilibrium with its weight, p_s(alpha, Theta_min) = lithostatic load "
                        "(same solids mass)"));
@@ -252,7 +257,7 @@ std::vector<KeyInfo> build_keys() {
                       Range{1.0, false, 1e9, false}, "steady mode: map evaluations (KINSOL iterations) "
                       "before the run falls back to transient averaging"));
   k.push_back(enum_key("numerics.steady_method", DRUMCAL_MEMBER(numerics.steady_method),
-                       {"anderson", "newton_krylov"},
+                       steady_methods(),
                        "steady mode: KINSOL Anderson-accelerated fixed point on the pseudo-time map, "
                        "or KINSOL Newton-GMRES on x - G(x)"));
   k.push_back(int_key("numerics.steady_anderson_depth", DRUMCAL_MEMBER(numerics.steady_anderson_depth),
@@ -266,7 +271,7 @@ std::vector<KeyInfo> build_keys() {
                         "beta of the implicit stabilisation of the lagged solids stress parts (both-sides "
                         "diffusion, nearly cancels at a steady state; 0 = none)"));
   k.push_back(enum_key("numerics.convection_scheme", DRUMCAL_MEMBER(numerics.convection_scheme),
-                       {"upwind", "linear_upwind"},
+                       convection_schemes(),
                        "momentum convection: first-order upwind, or second-order linear upwind (the "
                        "study's 'second order upwind'; limited gradient, deferred correction)"));
   k.push_back(bool_key("numerics.lu_refactorisation", DRUMCAL_MEMBER(numerics.lu_refactorisation),
@@ -617,11 +622,17 @@ void assign_key(Scene& scene, const KeyInfo& key, const KeyValue& v, const std::
       if (v.kind != KeyValue::Kind::kString) type_error("a string");
       *key.s(scene) = v.s;
       break;
-    case KeyType::kEnum:
+    case KeyType::kEnum: {
       if (v.kind != KeyValue::Kind::kString) type_error("a name (string)");
-      if (std::find(key.choices.begin(), key.choices.end(), v.s) == key.choices.end())
-        throw InputError(loc + "unknown name '" + v.s + "' (valid: " + join(key.choices) + ")");
-      *key.s(scene) = v.s;
+      // an alias is stored as its canonical name, so resolved scenes and results name the model
+      // one way
+      std::string name = v.s;
+      for (const auto& [alias, canonical] : key.aliases)
+        if (name == alias) name = canonical;
+      if (std::find(key.choices.begin(), key.choices.end(), name) == key.choices.end())
+        throw InputError(loc + "unknown name '" + v.s + "' (allowed: " + join(key.choices) + ")");
+      *key.s(scene) = name;
+    }
       break;
   }
 }

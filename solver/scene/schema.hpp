@@ -49,7 +49,8 @@ struct KeyInfo {
   double hi = std::numeric_limits<double>::infinity();
   bool lo_open = false;  ///< true: lo itself is excluded
   bool hi_open = false;  ///< true: hi itself is excluded
-  std::vector<std::string> choices;  ///< allowed names of an enum key
+  std::vector<std::string> choices;  ///< allowed (canonical) names of an enum key
+  std::vector<std::pair<std::string, std::string>> aliases;  ///< (alias, canonical name) of an enum key
   double to_si = 1.0;                ///< Scene member = file value * to_si (pi/180 for _deg keys)
   /// Accessors of the Scene member (exactly one is set, matching `type`).
   double* (*f)(Scene&) = nullptr;

@@ -154,7 +154,7 @@ TEST(Scene, BadSetIsAnErrorNamingTheKey) {
   EXPECT_NE(m.find("--set wall.specularity=2"), std::string::npos) << m;
   EXPECT_NE(m.find("[0, 1]"), std::string::npos) << m;
   m = error_of([&] { load_scene(b, {"numerics.mode=stedy"}); });
-  EXPECT_NE(m.find("valid: steady, transient"), std::string::npos) << m;
+  EXPECT_NE(m.find("(allowed: steady, transient)"), std::string::npos) << m;
   m = error_of([&] { load_scene(b, {"models.friction.k_lo"}); });
   EXPECT_NE(m.find("KEY=VALUE"), std::string::npos) << m;
   m = error_of([&] { load_scene(b, {"numerics.max_steady_iterations=2.5"}); });
@@ -551,9 +551,9 @@ INSTANTIATE_TEST_SUITE_P(
                   {"negative_diameter.toml:2", "'particles.diameter_m'", "-0.003", "(0, inf) m"}},
         Malformed{"unknown_model.toml",
                   {"unknown_model.toml:2", "'models.friction.model'", "'kps'",
-                   "valid: johnson_jackson, mu_i, none, proposed, schaeffer"}},
+                   "(allowed: johnson_jackson, mu_i, none, proposed, schaeffer)"}},
         Malformed{"unknown_wall_model.toml",
-                  {"unknown_wall_model.toml:2", "'wall.solids'", "valid: free_slip, johnson_jackson, no_slip"}},
+                  {"unknown_wall_model.toml:2", "'wall.solids'", "(allowed: free_slip, johnson_jackson, no_slip)"}},
         Malformed{"missing_base.toml", {"missing_base.toml:1", "'base'", "'no_such_base.toml'", "not found"}},
         Malformed{"cycle_a.toml", {"cycle", "cycle_a.toml", "cycle_b.toml"}},
         Malformed{"rpm_not_listed.toml",
