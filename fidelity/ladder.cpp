@@ -338,6 +338,7 @@ LadderRow read_reference_run(const std::string& dir) {
 
 // --- running the ladder ---------------------------------------------------------------------------
 
+// Over 120 lines: the checks before any run, the run queue on up to spec.jobs threads and the rows share the task list.
 Ladder run_fidelity_ladder(const LadderSpec& spec) {
   // Every run's overrides: no pictures or VTK by default (the table is the product), then the
   // common --set ones, then the rung's own.
@@ -496,6 +497,7 @@ Ladder run_fidelity_ladder(const LadderSpec& spec) {
 
 // --- outputs --------------------------------------------------------------------------------------
 
+// Over 120 lines: ladder.csv, ladder.json and the picture (its gnuplot data and script) written one after the other.
 bool write_ladder_outputs(const std::string& out_dir, const Ladder& lad) {
   ensure_writable_directory(out_dir);
   const fs::path dir(out_dir);

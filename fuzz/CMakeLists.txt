@@ -22,6 +22,7 @@ add_library(drumcal_fuzz_parsers STATIC
   ${root}/solver/scene/scene_toml.cpp
   ${root}/solver/scene/scene_io.cpp
   ${root}/solver/scene/schema.cpp
+  ${root}/solver/scene/choices.cpp
   ${root}/solver/closures/drag.cpp
   ${root}/solver/closures/frictional_viscosity.cpp
   ${root}/solver/closures/ktgf.cpp

@@ -2,7 +2,10 @@
 
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <stdexcept>
+
+#include "common/registry.hpp"
 
 namespace drumcal::inverse {
 
@@ -218,21 +221,30 @@ class DrumSurrogate : public ForwardModel {
 
 }  // namespace
 
+namespace {
+
+using Overrides = std::vector<std::pair<std::string, std::string>>;
+using AnalyticMaker = std::function<std::unique_ptr<ForwardModel>(const Overrides&)>;
+
+const Registry<AnalyticMaker>& analytic_models() {
+  static const Registry<AnalyticMaker> r(
+      "analytic test model",
+      {{"drum_surrogate", [](const Overrides& o) { return std::make_unique<DrumSurrogate>(o, false); }},
+       {"rosenbrock", [](const Overrides& o) { return std::make_unique<RosenbrockModel>(o); }},
+       {"failing_surrogate", [](const Overrides& o) { return std::make_unique<DrumSurrogate>(o, true); }},
+       {"speed_polynomial", [](const Overrides& o) { return std::make_unique<SpeedPolynomial>(o); }}});
+  return r;
+}
+
+}  // namespace
+
 const std::vector<std::string>& analytic_model_names() {
-  static const std::vector<std::string> n = {"drum_surrogate", "rosenbrock", "failing_surrogate",
-                                             "speed_polynomial"};
+  static const std::vector<std::string> n = analytic_models().names();
   return n;
 }
 
-std::unique_ptr<ForwardModel> make_analytic_model(
-    const std::string& name, const std::vector<std::pair<std::string, std::string>>& overrides) {
-  if (name == "rosenbrock") return std::make_unique<RosenbrockModel>(overrides);
-  if (name == "drum_surrogate") return std::make_unique<DrumSurrogate>(overrides, false);
-  if (name == "failing_surrogate") return std::make_unique<DrumSurrogate>(overrides, true);
-  if (name == "speed_polynomial") return std::make_unique<SpeedPolynomial>(overrides);
-  throw std::invalid_argument("unknown analytic test model '" + name +
-                              "' (allowed: drum_surrogate, rosenbrock, failing_surrogate, "
-                              "speed_polynomial)");
+std::unique_ptr<ForwardModel> make_analytic_model(const std::string& name, const Overrides& overrides) {
+  return analytic_models().get(name)(overrides);
 }
 
 }  // namespace drumcal::inverse

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "common/input_error.hpp"
+#include "common/number_format.hpp"
 
 namespace drumcal::inverse {
 
@@ -17,14 +18,7 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-std::string g(double v, int prec = 6) {
-  if (!std::isfinite(v)) return "";
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.*g", prec, v);
-  return buf;
-}
-
-nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+std::string g(double v, int prec = 6) { return format_g_or_empty(v, prec); }
 
 /// The fitted model at the left-out speed, through an engine of that speed alone.
 void predict_left_out(FoldResult& f, const FitSpec& spec, const Targets& targets,
@@ -150,8 +144,8 @@ std::string cross_validation_json(const CrossValidation& cv, const FitSpec& spec
   j["title"] = spec.title;
   j["method"] = "leave one speed out: the spec's fit on the other speeds, then the fitted model at "
                 "the speed left out against its targets";
-  j["angle_rms_error_deg"] = num(cv.angle_rms_error_deg);
-  j["angle_max_abs_error_deg"] = num(cv.angle_max_abs_error_deg);
+  j["angle_rms_error_deg"] = json_number(cv.angle_rms_error_deg);
+  j["angle_max_abs_error_deg"] = json_number(cv.angle_max_abs_error_deg);
   j["failed_folds"] = cv.failed_folds;
   nlohmann::json folds = nlohmann::json::array();
   for (const auto& f : cv.folds) {
@@ -159,26 +153,26 @@ std::string cross_validation_json(const CrossValidation& cv, const FitSpec& spec
     e["rpm_left_out"] = f.rpm_left_out;
     e["fitted_on"] = f.fitted_on;
     e["fit_status"] = f.fit.status;
-    e["fit_misfit"] = num(f.fit.misfit);
+    e["fit_misfit"] = json_number(f.fit.misfit);
     nlohmann::json params = nlohmann::json::object();
     for (size_t i = 0; i < f.fit.parameters.size() && i < f.fit.x.size(); ++i) {
       const bool sd = f.fit.ident.ok && static_cast<Eigen::Index>(i) < f.fit.ident.std.size();
       params[f.fit.parameters[i].label()] = {
-          {"value", num(f.fit.x[i])},
-          {"std", sd ? num(f.fit.ident.std(static_cast<Eigen::Index>(i))) : nlohmann::json(nullptr)}};
+          {"value", json_number(f.fit.x[i])},
+          {"std", sd ? json_number(f.fit.ident.std(static_cast<Eigen::Index>(i))) : nlohmann::json(nullptr)}};
     }
     e["parameters"] = params;
     e["predicted"] = f.predicted;
     if (!f.predicted) e["reason"] = f.reason;
-    e["angle_target_deg"] = num(f.angle_target_deg);
-    e["angle_sigma_deg"] = num(f.angle_sigma_deg);
-    e["angle_predicted_deg"] = f.predicted ? num(f.angle_predicted_deg) : nlohmann::json(nullptr);
-    e["angle_error_deg"] = f.predicted ? num(f.angle_error_deg) : nlohmann::json(nullptr);
+    e["angle_target_deg"] = json_number(f.angle_target_deg);
+    e["angle_sigma_deg"] = json_number(f.angle_sigma_deg);
+    e["angle_predicted_deg"] = f.predicted ? json_number(f.angle_predicted_deg) : nlohmann::json(nullptr);
+    e["angle_error_deg"] = f.predicted ? json_number(f.angle_error_deg) : nlohmann::json(nullptr);
     e["profile_points"] = f.profile_points;
-    e["profile_rms_error_m_s"] = f.predicted && f.profile_points ? num(f.profile_rms_error_m_s) : nlohmann::json(nullptr);
-    e["profile_rms_z"] = f.predicted && f.profile_points ? num(f.profile_rms_z) : nlohmann::json(nullptr);
-    e["profile_peak_m_s"] = num(f.profile_peak_m_s);
-    if (f.have_active_layer) e["active_layer_error_m"] = num(f.active_layer_error_m);
+    e["profile_rms_error_m_s"] = f.predicted && f.profile_points ? json_number(f.profile_rms_error_m_s) : nlohmann::json(nullptr);
+    e["profile_rms_z"] = f.predicted && f.profile_points ? json_number(f.profile_rms_z) : nlohmann::json(nullptr);
+    e["profile_peak_m_s"] = json_number(f.profile_peak_m_s);
+    if (f.have_active_layer) e["active_layer_error_m"] = json_number(f.active_layer_error_m);
     folds.push_back(e);
   }
   j["folds"] = folds;

@@ -208,6 +208,7 @@ void Engine::residuals_for(PointEvaluation& pe) const {
   }
 }
 
+// Over 120 lines: the point and case caches, the concurrent solve of the new cases and the residuals share the batch state.
 std::vector<Engine::EvalPtr> Engine::evaluate(const std::vector<std::vector<double>>& us,
                                               const std::string& stage, int threads) {
   if (threads <= 0) threads = threads_;

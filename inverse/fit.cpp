@@ -240,6 +240,7 @@ Identifiability analyse_identifiability(Engine& engine, const std::vector<double
   return id;
 }
 
+// Over 120 lines: the start points, the concurrent optimiser runs over them and the best-run record share the fit state.
 FitResult run_fit(const FitSpec& spec_in, const Targets& targets, const ForwardModel& model,
                   const FitRunOptions& ro) {
   FitSpec spec = spec_in;

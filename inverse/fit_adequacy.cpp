@@ -9,6 +9,8 @@
 #include <map>
 #include <sstream>
 
+#include "common/number_format.hpp"
+
 namespace drumcal::inverse {
 
 namespace {
@@ -20,8 +22,6 @@ std::string g(double v, int prec = 4) {
   std::snprintf(buf, sizeof buf, "%.*g", prec, v);
   return buf;
 }
-
-nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
 const char* const kKinds[] = {"angle", "profile", "active_layer"};
 
@@ -193,9 +193,9 @@ std::string adequacy_json(const Adequacy& a) {
     groups.push_back({{"group", gc.kind},
                       {"rpm", gc.rpm ? nlohmann::json(*gc.rpm) : nlohmann::json(nullptr)},
                       {"n", gc.n},
-                      {"chi2", num(gc.chi2)},
-                      {"reduced_chi2", num(gc.reduced)},
-                      {"misfit", num(gc.misfit)}});
+                      {"chi2", json_number(gc.chi2)},
+                      {"reduced_chi2", json_number(gc.reduced)},
+                      {"misfit", json_number(gc.misfit)}});
   j["chi2_groups"] = groups;
   nlohmann::json t;
   t["assessed"] = a.trend.ok;
@@ -207,13 +207,13 @@ std::string adequacy_json(const Adequacy& a) {
     t["rpm"] = a.trend.rpm;
     t["angle_model_deg"] = a.trend.angle_model_deg;
     t["angle_target_deg"] = a.trend.angle_target_deg;
-    t["slope_model_per_rpm"] = num(a.trend.slope_model);
-    t["slope_target_per_rpm"] = num(a.trend.slope_target);
-    t["slope_target_se_per_rpm"] = num(a.trend.slope_target_se);
-    t["slope_ratio_model_over_target"] = num(a.trend.ratio);
-    t["slope_difference_in_se"] = num(a.trend.difference_in_se);
-    t["intercept_model"] = num(a.trend.intercept_model);
-    t["intercept_target"] = num(a.trend.intercept_target);
+    t["slope_model_per_rpm"] = json_number(a.trend.slope_model);
+    t["slope_target_per_rpm"] = json_number(a.trend.slope_target);
+    t["slope_target_se_per_rpm"] = json_number(a.trend.slope_target_se);
+    t["slope_ratio_model_over_target"] = json_number(a.trend.ratio);
+    t["slope_difference_in_se"] = json_number(a.trend.difference_in_se);
+    t["intercept_model"] = json_number(a.trend.intercept_model);
+    t["intercept_target"] = json_number(a.trend.intercept_target);
     t["flagged"] = a.trend.flagged;
   }
   j["speed_trend"] = t;

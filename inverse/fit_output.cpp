@@ -17,6 +17,7 @@
 #include "common/provenance.hpp"
 #include "fit_adequacy.hpp"
 #include "common/atomic_file.hpp"
+#include "common/number_format.hpp"
 
 namespace drumcal::inverse {
 
@@ -33,8 +34,6 @@ std::string g(double v, int prec = 6) {
   return buf;
 }
 
-json num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
-
 std::string csv_quote(const std::string& s) {
   if (s.find_first_of(",\"\n") == std::string::npos) return s;
   std::string o = "\"";
@@ -50,7 +49,7 @@ json matrix(const Eigen::MatrixXd& m) {
   json a = json::array();
   for (Eigen::Index i = 0; i < m.rows(); ++i) {
     json row = json::array();
-    for (Eigen::Index j = 0; j < m.cols(); ++j) row.push_back(num(m(i, j)));
+    for (Eigen::Index j = 0; j < m.cols(); ++j) row.push_back(json_number(m(i, j)));
     a.push_back(row);
   }
   return a;
@@ -128,6 +127,7 @@ bool run_gnuplot(const std::string& script, const std::string& png, std::string*
   return true;
 }
 
+// Over 120 lines: one fit.json document written section by section.
 std::string fit_json_text(const FitResult& r, const FitSpec& spec, const Targets& targets) {
   json j;
   j["status"] = r.status;
@@ -153,13 +153,13 @@ std::string fit_json_text(const FitResult& r, const FitSpec& spec, const Targets
     json e;
     e["name"] = p.key;
     e["rpm"] = p.rpm ? json(*p.rpm) : json(nullptr);
-    e["value"] = num(r.x.at(i));
+    e["value"] = json_number(r.x.at(i));
     const bool have_std = r.ident.ok && static_cast<Eigen::Index>(i) < r.ident.std.size();
-    e["std"] = have_std ? num(r.ident.std(static_cast<Eigen::Index>(i))) : json(nullptr);
+    e["std"] = have_std ? json_number(r.ident.std(static_cast<Eigen::Index>(i))) : json(nullptr);
     e["bounds"] = {p.lo, p.hi};
     e["start"] = p.start;
     e["scale"] = p.scale == Scale::kLog ? "log" : "linear";
-    e["scaled_value"] = num(r.u.at(i));
+    e["scaled_value"] = json_number(r.u.at(i));
     e["poorly_determined"] =
         r.ident.ok && i < r.ident.poorly_determined_parameter.size() && r.ident.poorly_determined_parameter[i];
     e["sensitivity_unknown"] =
@@ -185,8 +185,8 @@ std::string fit_json_text(const FitResult& r, const FitSpec& spec, const Targets
     json sv = json::array();
     for (const auto& c : r.ident.combinations) {
       json e;
-      e["value"] = num(c.singular_value);
-      e["ratio"] = num(c.ratio);
+      e["value"] = json_number(c.singular_value);
+      e["ratio"] = json_number(c.ratio);
       e["poorly_determined"] = c.poorly_determined;
       e["combination_text"] = c.text;
       json comp = json::object();
@@ -197,7 +197,7 @@ std::string fit_json_text(const FitResult& r, const FitSpec& spec, const Targets
     j["singular_values"] = sv;
     j["identifiability_flags"] = r.ident.flags;
     j["jacobian_one_sided_columns"] = r.ident.one_sided_columns;
-    j["reduced_chi2"] = num(r.ident.reduced_chi2);
+    j["reduced_chi2"] = json_number(r.ident.reduced_chi2);
     j["dof"] = r.ident.dof;
   } else {
     j["covariance"] = nullptr;
@@ -205,9 +205,9 @@ std::string fit_json_text(const FitResult& r, const FitSpec& spec, const Targets
     j["singular_values"] = nullptr;
     j["identifiability_flags"] = json::array({r.ident.message.empty() ? "not computed" : r.ident.message});
   }
-  j["misfit"] = num(r.misfit);
+  j["misfit"] = json_number(r.misfit);
   j["misfit_definition"] = "0.5 * sum(r_i^2), r_i = w_i * (simulated - target) / sigma_i";
-  j["initial_misfit"] = num(r.initial_misfit);
+  j["initial_misfit"] = json_number(r.initial_misfit);
   j["weights"] = {{"angle", spec.weight_angle}, {"profile", spec.weight_profile},
                   {"active_layer", spec.weight_active_layer},
                   {"normalise_groups", spec.normalise_groups}};
@@ -252,7 +252,7 @@ std::string fit_json_text(const FitResult& r, const FitSpec& spec, const Targets
     e["message"] = lr.message;
     e["iterations"] = lr.iterations;
     e["points_requested"] = lr.points_requested;
-    e["misfit"] = num(lr.misfit);
+    e["misfit"] = json_number(lr.misfit);
     std::vector<double> x0, x1;
     for (size_t i = 0; i < r.parameters.size() && i < lr.u0.size(); ++i) x0.push_back(r.parameters[i].from_scaled(lr.u0[i]));
     for (size_t i = 0; i < r.parameters.size() && i < lr.u.size(); ++i) x1.push_back(r.parameters[i].from_scaled(lr.u[i]));
@@ -518,8 +518,8 @@ void write_compare_outputs(const std::string& dir, const std::vector<CompareEntr
     o["forward_solves"] = r.case_solves;
     o["failed_points"] = r.failed_points;
     o["wall_time_s"] = r.wall_time_s;
-    o["initial_misfit"] = num(r.initial_misfit);
-    o["final_misfit"] = num(r.misfit);
+    o["initial_misfit"] = json_number(r.initial_misfit);
+    o["final_misfit"] = json_number(r.misfit);
     json vals = json::object();
     for (size_t i = 0; i < r.parameters.size(); ++i) vals[r.parameters[i].label()] = r.x[i];
     o["parameters"] = vals;

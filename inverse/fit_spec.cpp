@@ -140,6 +140,7 @@ std::string canonical_optimizer_name(const std::string& name) {
   throw std::invalid_argument("unknown optimizer '" + name + "' (allowed: " + list + ")");
 }
 
+// Over 120 lines: one reader per table of the fit spec, in the order of the file, each with its own error message.
 FitSpec parse_fit_spec(const std::string& text, const std::string& file,
                        const std::string& base_dir) {
   const toml::table root = parse_toml_input(text, file);

@@ -196,6 +196,7 @@ const SpeedTarget& Targets::at(double rpm, const std::string& requested_by) cons
                    "' (speeds there: " + (have.empty() ? "none" : have) + ")");
 }
 
+// Over 120 lines: the provenance, uncertainty and [[speed]] tables of a targets file, each value with its own error message.
 Targets parse_targets(const std::string& text, const std::string& file,
                       const std::string& base_dir) {
   const toml::table root = parse_toml_input(text, file);

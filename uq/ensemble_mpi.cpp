@@ -294,6 +294,7 @@ void print_summary(const std::string& json_text, const std::string& dir, double 
 
 }  // namespace
 
+// Over 120 lines: the rank protocol (steps 1-3 below) is kept in one place so that every MPI send has its receive in view.
 void run_ensemble(const std::string& study_file, const EnsembleOptions& opt, const ModelFactory& factory) {
   const auto t0 = std::chrono::steady_clock::now();
   MpiSession mpi;

@@ -8,6 +8,7 @@
 
 #include "sampling.hpp"
 #include "study_spec.hpp"
+#include "common/number_format.hpp"
 
 namespace drumcal::uq {
 
@@ -15,12 +16,7 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-std::string g(double v, int prec = 8) {
-  if (!std::isfinite(v)) return "";
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.*g", prec, v);
-  return buf;
-}
+std::string g(double v, int prec = 8) { return format_g_or_empty(v, prec); }
 
 std::vector<double> profile_grid() {
   std::vector<double> r;

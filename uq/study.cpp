@@ -22,6 +22,7 @@
 #include "common/atomic_file.hpp"
 #include "sampling.hpp"
 #include "common/input_error.hpp"
+#include "common/number_format.hpp"
 
 namespace drumcal::uq {
 
@@ -35,8 +36,6 @@ std::string fmt_g(double x, int prec = 10) {
   std::snprintf(buf, sizeof buf, "%.*g", prec, x);
   return buf;
 }
-
-ojson num(double x) { return std::isfinite(x) ? ojson(x) : ojson(nullptr); }
 
 double profile_at(const std::vector<ProfileSample>& prof, double x, bool* found) {
   *found = false;
@@ -59,17 +58,17 @@ double profile_at(const std::vector<ProfileSample>& prof, double x, bool* found)
 
 ojson index_json(const SobolIndex& ix) {
   ojson o;
-  o["S1"] = num(ix.s1);
-  o["S1_ci"] = {num(ix.s1_lo), num(ix.s1_hi)};
-  o["ST"] = num(ix.st);
-  o["ST_ci"] = {num(ix.st_lo), num(ix.st_hi)};
+  o["S1"] = json_number<ojson>(ix.s1);
+  o["S1_ci"] = {json_number<ojson>(ix.s1_lo), json_number<ojson>(ix.s1_hi)};
+  o["ST"] = json_number<ojson>(ix.st);
+  o["ST_ci"] = {json_number<ojson>(ix.st_lo), json_number<ojson>(ix.st_hi)};
   return o;
 }
 
 ojson summary_json(const Summary& s) {
-  return ojson{{"n", s.n},         {"mean", num(s.mean)}, {"std", num(s.std)},
-               {"q05", num(s.q05)}, {"q50", num(s.q50)},   {"q95", num(s.q95)},
-               {"min", num(s.min)}, {"max", num(s.max)}};
+  return ojson{{"n", s.n},         {"mean", json_number<ojson>(s.mean)}, {"std", json_number<ojson>(s.std)},
+               {"q05", json_number<ojson>(s.q05)}, {"q50", json_number<ojson>(s.q50)},   {"q95", json_number<ojson>(s.q95)},
+               {"min", json_number<ojson>(s.min)}, {"max", json_number<ojson>(s.max)}};
 }
 
 std::string csv_quote(const std::string& s) {
@@ -205,7 +204,7 @@ std::string Study::to_journal(const MemberResult& r) const {
   j["inputs"] = in;
   ojson out = ojson::object();
   const auto names = output_names();
-  for (size_t o = 0; o < names.size(); ++o) out[names[o]] = num(r.outputs[o]);
+  for (size_t o = 0; o < names.size(); ++o) out[names[o]] = json_number<ojson>(r.outputs[o]);
   j["outputs"] = out;
   j["status"] = r.ok ? "ok" : "failed";
   j["reason"] = r.reason;
@@ -242,6 +241,7 @@ MemberResult Study::from_journal(const std::string& line) const {
   return r;
 }
 
+// Over 120 lines: one study.json document written section by section (members, values, bands, indices).
 std::string Study::analyse(const std::vector<MemberResult>& results, const RunInfo& info) const {
   const int kk = k();
   const auto names = output_names();
@@ -363,7 +363,7 @@ std::string Study::analyse(const std::vector<MemberResult>& results, const RunIn
         if (n == rows) {
           idx[names[o]] = pi;
           rowinfo[names[o]] = {{"rows", rows}, {"used", e.rows}, {"dropped", dropped},
-                               {"mean", num(e.mean)}, {"variance", num(e.variance)}};
+                               {"mean", json_number<ojson>(e.mean)}, {"variance", json_number<ojson>(e.variance)}};
         }
       }
       conv[names[o]] = conv_o;
@@ -386,8 +386,8 @@ std::string Study::analyse(const std::vector<MemberResult>& results, const RunIn
       const auto stats = morris_statistics(ee);
       ojson po;
       for (int i = 0; i < kk; ++i)
-        po[inputs_.params[i].name] = {{"mu_star", num(stats[i].mu_star)}, {"mu", num(stats[i].mu)},
-                                      {"sigma", num(stats[i].sigma)}, {"effects", stats[i].count}};
+        po[inputs_.params[i].name] = {{"mu_star", json_number<ojson>(stats[i].mu_star)}, {"mu", json_number<ojson>(stats[i].mu)},
+                                      {"sigma", json_number<ojson>(stats[i].sigma)}, {"effects", stats[i].count}};
       mo[names[o]] = po;
     }
     j["morris"] = {{"levels", morris_levels_}, {"delta", morris_delta_}, {"trajectories", spec_.samples},
@@ -426,7 +426,7 @@ std::string Study::analyse(const std::vector<MemberResult>& results, const RunIn
             const Summary& s = sums[o];
             const double v = std::string(key) == "mean" ? s.mean : std::string(key) == "std" ? s.std
                            : std::string(key) == "q05" ? s.q05 : std::string(key) == "q50" ? s.q50 : s.q95;
-            prof[key].push_back(num(v));
+            prof[key].push_back(json_number<ojson>(v));
           }
         }
       }

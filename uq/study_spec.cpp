@@ -636,6 +636,7 @@ std::vector<double> StudyInputs::transform(const double* u) const {
   return x;
 }
 
+// Over 120 lines: the checks of every parameter key and of the fit report the study reads, each with its own error message.
 StudyInputs resolve_inputs(const StudySpec& spec, const std::vector<std::string>& model_keys) {
   StudyInputs in;
   auto check_key = [&](const std::string& key, const std::string& where) {

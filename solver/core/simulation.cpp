@@ -110,6 +110,7 @@ RunResult run_steady(const Scene& scene, const RunOptions& options) {
   return res;
 }
 
+// Over 120 lines: the time loop, its step control, averaging windows and steadiness test share the loop state.
 RunResult run_transient(const Scene& scene, const RunOptions& options) {
   if (run_modes().get(scene.numerics.mode) == RunMode::kSteady) return run_steady(scene, options);
   const auto t_start = std::chrono::steady_clock::now();

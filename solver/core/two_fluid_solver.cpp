@@ -595,6 +595,7 @@ void TwoFluidSolver::face_forces(bool solids, std::vector<double>& F) const {
   }
 }
 
+// Over 120 lines: one face loop assembles every term of Eq. 6/7 for a phase; it is split when the step is rebuilt on the coupled residual (solver/coupled/).
 void TwoFluidSolver::predict_momentum(bool solids, double dt, const FlowField& old,
                                       std::vector<Eigen::Vector2d>& HbyA, std::vector<double>& Adiag) {
   const double t0 = now_s();
@@ -969,6 +970,7 @@ bool TwoFluidSolver::solve_alpha(double dt, const FlowField& old, const std::vec
   return true;
 }
 
+// Over 120 lines: the outer iteration of one segregated step in solution order; it is split when the step is rebuilt on the coupled residual (solver/coupled/).
 StepReport TwoFluidSolver::advance(double dt) {
   StepReport rep;
   const FlowField old = f_;

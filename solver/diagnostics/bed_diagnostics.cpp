@@ -207,6 +207,7 @@ std::vector<std::vector<Eigen::Vector2d>> contour_lattice(const LatticeField& f,
   return lines;
 }
 
+// Over 120 lines: the freeboard region, its iso-line and the straight-line fit are one measurement on one lattice.
 SurfaceFit fit_surface(const LatticeField& alpha, double level, double omega, double radius,
                        const DiagnosticsSpec& spec, const DiagnosticsOptions& opt) {
   SurfaceFit fit;

@@ -13,6 +13,76 @@
 
 namespace drumcal {
 
+namespace {
+
+/// The mu(I) rheology's intermediate values, from the same pure functions the model calls.
+nlohmann::json mu_i_values(const Scene& s, double i2d, double p_s, double mu_fr) {
+  const auto& reg = s.numerics.regularisation;
+  const double d = s.particles.diameter_m, rho = s.particles.density_kgm3;
+  const auto& f = s.models.friction;
+  const double gd = mu_i_shear_rate(i2d, reg.i2d_floor_s2);
+  const double I = inertial_number(gd, d, p_s, rho);
+  const MuIValue jop = mu_i_jop(I, f.mu_s, f.mu_2, f.I_0);
+  nlohmann::json m = {{"shear_rate", gd},
+                      {"I", std::isfinite(I) ? nlohmann::json(I) : nlohmann::json(nullptr)},
+                      {"mu_jop", jop.mu},
+                      {"mu_I", jop.mu},
+                      {"dmu_dI", jop.dmu_dI},
+                      {"mu_fr", mu_fr},
+                      {"barker_gray", reg.mu_i_barker_gray}};
+  if (reg.mu_i_barker_gray) {
+    const BarkerGrayJunction bj = barker_gray_junction(f.mu_s, f.mu_2, f.I_0, reg.mu_i_barker_gray_alpha);
+    const MuIValue bg = mu_i_barker_gray(I, f.mu_s, f.mu_2, f.I_0, reg.mu_i_barker_gray_alpha, bj);
+    m["mu_I"] = bg.mu;
+    m["dmu_dI"] = bg.dmu_dI;
+    m["I_1N"] = bj.I_1;
+    m["A_minus"] = bj.A_minus;
+  }
+  return m;
+}
+
+/// The parameters the closures use, in file units.
+nlohmann::json closure_parameters(const Scene& s) {
+  const auto& p = s.particles;
+  const auto& reg = s.numerics.regularisation;
+  const auto& f = s.models.friction;
+  const auto& wl = s.wall;
+  const double d = p.diameter_m, rho = p.density_kgm3, e = p.restitution;
+  return {
+      {"d_s", d},
+      {"rho_s", rho},
+      {"rho_g", s.gas.density_kgm3},
+      {"mu_g", s.gas.viscosity_pas},
+      {"e_s", e},
+      {"alpha_max", p.alpha_max},
+      {"k_lo", f.k_lo},
+      {"k_hi", f.k_hi},
+      {"alpha_split", f.alpha_split},
+      {"blend_width", f.blend_width},
+      {"internal_friction_angle_deg", key_number(s, *find_key("models.friction.internal_friction_angle_deg"))},
+      {"alpha_min", f.alpha_min},
+      {"jj_fr_pa", f.jj_fr_pa},
+      {"jj_n", f.jj_n},
+      {"jj_p", f.jj_p},
+      {"mu_s", f.mu_s},
+      {"mu_2", f.mu_2},
+      {"I_0", f.I_0},
+      {"mu_i_barker_gray", reg.mu_i_barker_gray},
+      {"mu_i_barker_gray_alpha", reg.mu_i_barker_gray_alpha},
+      {"collisional", wl.collisional},
+      {"specularity", wl.specularity},
+      {"frictional", wl.frictional},
+      {"friction_angle_deg", key_number(s, *find_key("wall.friction_angle_deg"))},
+      {"e_w", wl.restitution},
+      {"g0_alpha_ratio", reg.g0_alpha_ratio},
+      {"i2d_floor_s2", reg.i2d_floor_s2},
+      {"mu_fr_max_pas", reg.mu_fr_max_pas},
+      {"theta_min_m2s2", reg.theta_min_m2s2},
+      {"slip_smoothing_ms", reg.slip_smoothing_ms}};
+}
+
+}  // namespace
+
 nlohmann::json closure_report(const Scene& s, const ClosureState& st) {
   const auto& p = s.particles;
   const auto& reg = s.numerics.regularisation;
@@ -52,29 +122,7 @@ nlohmann::json closure_report(const Scene& s, const ClosureState& st) {
   j["p_fr"] = fs.p_fr;
   j["dp_fr_dalpha"] = fs.dp_fr_dalpha;
   j["mu_s"] = mu_col + mu_kin + fs.mu_fr;  // Eq. 22 with Eq. 8's kinetic-collisional part
-  if (s.models.friction.model == "mu_i") {
-    // The mu(I) rheology's intermediate values, from the same pure functions the model calls.
-    const auto& f = s.models.friction;
-    const double gd = mu_i_shear_rate(st.i2d, reg.i2d_floor_s2);
-    const double I = inertial_number(gd, d, p_s, rho);
-    const MuIValue jop = mu_i_jop(I, f.mu_s, f.mu_2, f.I_0);
-    nlohmann::json m = {{"shear_rate", gd},
-                        {"I", std::isfinite(I) ? nlohmann::json(I) : nlohmann::json(nullptr)},
-                        {"mu_jop", jop.mu},
-                        {"mu_I", jop.mu},
-                        {"dmu_dI", jop.dmu_dI},
-                        {"mu_fr", fs.mu_fr},
-                        {"barker_gray", reg.mu_i_barker_gray}};
-    if (reg.mu_i_barker_gray) {
-      const BarkerGrayJunction bj = barker_gray_junction(f.mu_s, f.mu_2, f.I_0, reg.mu_i_barker_gray_alpha);
-      const MuIValue bg = mu_i_barker_gray(I, f.mu_s, f.mu_2, f.I_0, reg.mu_i_barker_gray_alpha, bj);
-      m["mu_I"] = bg.mu;
-      m["dmu_dI"] = bg.dmu_dI;
-      m["I_1N"] = bj.I_1;
-      m["A_minus"] = bj.A_minus;
-    }
-    j["mu_i"] = m;
-  }
+  if (s.models.friction.model == "mu_i") j["mu_i"] = mu_i_values(s, st.i2d, p_s, fs.mu_fr);
 
   // Algebraic Theta for the strain rate D = [[div/2, Dxy], [Dxy, div/2]] with Dxy chosen so that
   // I2D(D) = --i2d (i2d_planar gives div^2/12 + Dxy^2); Dxy = 0 if --i2d is below div^2/12.
@@ -103,37 +151,7 @@ nlohmann::json closure_report(const Scene& s, const ClosureState& st) {
                  {"wall_solids", wl.solids},
                  {"wall_theta_flux", wl.theta_flux},
                  {"wall_normal_stress", fr->has_frictional_pressure() ? "p_fr" : "p_s"}};
-  j["parameters"] = {
-      {"d_s", d},
-      {"rho_s", rho},
-      {"rho_g", s.gas.density_kgm3},
-      {"mu_g", s.gas.viscosity_pas},
-      {"e_s", e},
-      {"alpha_max", p.alpha_max},
-      {"k_lo", f.k_lo},
-      {"k_hi", f.k_hi},
-      {"alpha_split", f.alpha_split},
-      {"blend_width", f.blend_width},
-      {"internal_friction_angle_deg", key_number(s, *find_key("models.friction.internal_friction_angle_deg"))},
-      {"alpha_min", f.alpha_min},
-      {"jj_fr_pa", f.jj_fr_pa},
-      {"jj_n", f.jj_n},
-      {"jj_p", f.jj_p},
-      {"mu_s", f.mu_s},
-      {"mu_2", f.mu_2},
-      {"I_0", f.I_0},
-      {"mu_i_barker_gray", reg.mu_i_barker_gray},
-      {"mu_i_barker_gray_alpha", reg.mu_i_barker_gray_alpha},
-      {"collisional", wl.collisional},
-      {"specularity", wl.specularity},
-      {"frictional", wl.frictional},
-      {"friction_angle_deg", key_number(s, *find_key("wall.friction_angle_deg"))},
-      {"e_w", wl.restitution},
-      {"g0_alpha_ratio", reg.g0_alpha_ratio},
-      {"i2d_floor_s2", reg.i2d_floor_s2},
-      {"mu_fr_max_pas", reg.mu_fr_max_pas},
-      {"theta_min_m2s2", reg.theta_min_m2s2},
-      {"slip_smoothing_ms", reg.slip_smoothing_ms}};
+  j["parameters"] = closure_parameters(s);
   return j;
 }
 

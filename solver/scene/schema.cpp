@@ -95,6 +95,7 @@ KeyInfo enum_key(std::string path, std::string* (*s)(Scene&), const Registry<Val
 
 #define DRUMCAL_MEMBER(expr) [](Scene& s) { return &s.expr; }
 
+// Over 120 lines by design: the table of every scene key, one entry each, read top to bottom.
 std::vector<KeyInfo> build_keys() {
   std::vector<KeyInfo> k;
   // --- header -------------------------------------------------------------------------------
