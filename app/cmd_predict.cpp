@@ -41,6 +41,7 @@
 #include "common/atomic_file.hpp"
 #include "prediction.hpp"
 #include "common/input_error.hpp"
+#include "common/number_format.hpp"
 #include "scene/scene_io.hpp"
 
 namespace drumcal::app {
@@ -66,8 +67,6 @@ std::string g(double v, int prec = 6) {
   std::snprintf(buf, sizeof buf, "%.*g", prec, v);
   return buf;
 }
-
-json num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
 struct FitParam {
   std::string key;
@@ -183,8 +182,8 @@ void write_plot(const std::string& png, const FitReport& f,
 }
 
 json summary_json(const uq::Summary& s) {
-  return {{"n", s.n}, {"mean", num(s.mean)}, {"std", num(s.n > 1 ? s.std : NAN)},
-          {"q05", num(s.q05)}, {"q50", num(s.q50)}, {"q95", num(s.q95)}};
+  return {{"n", s.n}, {"mean", json_number(s.mean)}, {"std", json_number(s.n > 1 ? s.std : NAN)},
+          {"q05", json_number(s.q05)}, {"q50", json_number(s.q50)}, {"q95", json_number(s.q95)}};
 }
 
 void run(const PredictCli& cli) {
@@ -316,14 +315,14 @@ void run(const PredictCli& cli) {
     for (const auto& [k, v] : p.failure_reasons) fr[k] = v;
     e["failure_reasons"] = fr;
     e["angle_of_repose_deg"] = summary_json(p.angle);
-    e["angle_of_repose_deg"]["nominal"] = num(p.angle_nominal);
+    e["angle_of_repose_deg"]["nominal"] = json_number(p.angle_nominal);
     e["active_layer_m"] = summary_json(p.active_layer);
-    e["active_layer_m"]["nominal"] = num(p.active_layer_nominal);
+    e["active_layer_m"]["nominal"] = json_number(p.active_layer_nominal);
     json prof = json::array();
     for (size_t i = 0; i < p.r_over_R.size(); ++i) {
       json q = summary_json(p.profile[i]);
       q["r_over_R"] = p.r_over_R[i];
-      q["nominal"] = num(p.profile_nominal[i]);
+      q["nominal"] = json_number(p.profile_nominal[i]);
       prof.push_back(q);
     }
     e["profile_u_t_m_s"] = prof;
