@@ -22,6 +22,7 @@ add_library(drumcal_fuzz_parsers STATIC
   ${root}/solver/scene/scene_toml.cpp
   ${root}/solver/scene/scene_io.cpp
   ${root}/solver/scene/schema.cpp
+  ${root}/solver/scene/choices.cpp
   ${root}/solver/closures/drag.cpp
   ${root}/solver/closures/frictional_viscosity.cpp
   ${root}/solver/closures/ktgf.cpp
@@ -30,7 +31,7 @@ add_library(drumcal_fuzz_parsers STATIC
   # targets (and the SHA-256 of the provenance files), PEPT drum header
   ${root}/inverse/targets.cpp
   ${root}/common/sha256.cpp
-  ${root}/solver/pept/tracer_data.cpp
+  ${root}/pept/tracer_data.cpp
   # fit spec (model names of the analytic test models)
   ${root}/inverse/fit_spec.cpp
   ${root}/inverse/analytic_models.cpp

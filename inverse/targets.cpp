@@ -10,7 +10,7 @@
 #include "common/sha256.hpp"
 #include "common/input_error.hpp"
 #include "common/toml_input.hpp"
-#include "scene/input_file.hpp"
+#include "common/input_file.hpp"
 
 namespace drumcal::inverse {
 
@@ -196,6 +196,7 @@ const SpeedTarget& Targets::at(double rpm, const std::string& requested_by) cons
                    "' (speeds there: " + (have.empty() ? "none" : have) + ")");
 }
 
+// Over 120 lines: the provenance, uncertainty and [[speed]] tables of a targets file, each value with its own error message.
 Targets parse_targets(const std::string& text, const std::string& file,
                       const std::string& base_dir) {
   const toml::table root = parse_toml_input(text, file);
