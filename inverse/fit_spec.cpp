@@ -47,7 +47,7 @@ double number(const toml::node* n, const std::string& file, const std::string& k
 }
 
 int integer(const toml::node* n, const std::string& file, const std::string& key, int lo, int hi) {
-  auto v = n ? n->value<int64_t>() : std::nullopt;
+  const auto v = toml_whole_number(n);
   if (!v || *v < lo || *v > hi)
     throw_input_error(file, line_of(n), key,
          "must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");

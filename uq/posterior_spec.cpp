@@ -27,7 +27,7 @@ void check_keys(const toml::table& t, const std::vector<std::string>& allowed, c
 }
 
 long integer(const toml::node* n, const std::string& file, const std::string& key, long lo, long hi) {
-  auto v = n->value<int64_t>();
+  const auto v = toml_whole_number(n);
   if (!v || *v < lo || *v > hi)
     throw_input_error(file, line_of(n), key,
                       "must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");

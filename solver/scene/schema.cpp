@@ -527,6 +527,10 @@ namespace {
 /// or the right leaf under a wrong table always are; otherwise the edit distance must be at most
 /// max(2, a quarter of the key's length), so that an unrelated word gets no suggestion.
 std::pair<std::string, bool> nearest_key_and_closeness(const std::string& path) {
+  // A key this long is no typo of a scene key (the longest is under 70 characters), and the
+  // edit distances below cost O(length) each: no suggestion.
+  constexpr size_t kLongestHintedKey = 256;
+  if (path.size() > kLongestHintedKey) return {std::string(), false};
   std::string best;
   bool best_near = false;
   size_t best_d = std::numeric_limits<size_t>::max();

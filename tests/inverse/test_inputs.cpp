@@ -223,6 +223,18 @@ TEST(InverseInputs, FitSpecParsesAndValidates) {
   e = bad("fd_step = 0.02", "fd_step = 0.02\nmax_wall_time_s = -5");
   EXPECT_NE(e.find("optimizer.max_wall_time_s"), std::string::npos) << e;
   EXPECT_NE(e.find("is outside (0, "), std::string::npos) << e;
+
+  // Integer keys: a float that is a whole number is read (1e3); a fraction or a number beyond
+  // any integer type is an error, not a silent truncation (a fuzzer found max_evaluations =
+  // 2.06e47, undefined behaviour in the float-to-integer cast).
+  t = kSpecOk;
+  t.replace(t.find("fd_step = 0.02"), 14, "fd_step = 0.02\nmax_evaluations = 1e3");
+  EXPECT_EQ(parse_fit_spec(t, "f.toml", ".").optimizer.max_evaluations, 1000);
+  for (const char* v : {"2.5", "2.05555e47", "-1e300", "nan", "inf"}) {
+    e = bad("fd_step = 0.02", std::string("fd_step = 0.02\nmax_evaluations = ") + v);
+    EXPECT_NE(e.find("optimizer.max_evaluations"), std::string::npos) << v << ": " << e;
+    EXPECT_NE(e.find("must be an integer in [1, 100000000]"), std::string::npos) << v << ": " << e;
+  }
 }
 
 TEST(InverseInputs, BundledStudyFitSpecsParse) {

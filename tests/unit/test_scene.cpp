@@ -143,6 +143,17 @@ TEST(Scene, SetOverridesWithTheSameChecks) {
   EXPECT_EQ(load_scene(study("base.toml"), {"numerics.mode=\"steady\""}).numerics.mode, "steady");
 }
 
+// A fuzzer found a 2.6 kB dotted key whose hint (edit distances to every scene key, twice)
+// took over 10 s under the sanitisers: a key over 256 characters gets no suggestion.
+TEST(Scene, AVeryLongUnknownKeyGetsNoSuggestion) {
+  std::string key = "numerics";
+  while (key.size() < 3000) key += ".regularisation_theta_max";
+  EXPECT_EQ(drumcal::key_hint(key), "'drumcal keys' lists all");
+  EXPECT_EQ(drumcal::nearest_key(key), "");
+  // A short typo still gets one.
+  EXPECT_NE(drumcal::key_hint("wall.specularty").find("did you mean 'wall.specularity'"), std::string::npos);
+}
+
 TEST(Scene, BadSetIsAnErrorNamingTheKey) {
   const std::string b = study("base.toml");
   std::string m = error_of([&] { load_scene(b, {"friction.k_lo=0.3"}); });
