@@ -64,6 +64,7 @@ NewtonReport newton_solve(const Residual& R, Eigen::VectorXd& x, const NewtonOpt
         dtau *= 0.25;
         continue;
       }
+      rep.dtau_history.push_back(dtau);
       dtau = std::min(opt.ptc_dtau_max, dtau * r / r_new);
       x = x_new;
       F = F_new;

@@ -31,6 +31,7 @@ struct NewtonReport {
   int iterations = 0;           ///< linear solves
   int continuation_steps = 0;   ///< iterations taken with a finite dtau
   std::vector<double> residual_history;  ///< scaled max norm of F at every iterate, the start included
+  std::vector<double> dtau_history;      ///< pseudo-time step of every accepted continuation step [s]
   double jacobian_s = 0, factorisation_s = 0;
   int colours = 0;
   long residual_evaluations = 0;

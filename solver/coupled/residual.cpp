@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "closures/ktgf.hpp"
+#include "coupled/regularisation.hpp"
 
 namespace drumcal::coupled {
 
@@ -32,7 +33,7 @@ std::vector<CellClosures> Residual::closures(const Eigen::VectorXd& x) const {
   std::vector<CellClosures> out(n);
   for (int c = 0; c < n; ++c) {
     CellClosures& k = out[c];
-    const double a = std::max(x[kVars * c], 0.0);
+    const double a = smooth_alpha_floor(x[kVars * c], reg.coupled_alpha_floor_width);
     const Eigen::Vector2d uc = velocity(x, c);
     for (const LsqTerm& t : d_.lsq(c)) {
       k.grad_u += (velocity(x, t.cell) - uc) * t.weight.transpose();
@@ -74,7 +75,9 @@ void Residual::evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& F, const Back
   const int n = m.num_cells();
   F.setZero(kVars * n);
   const std::vector<CellClosures> k = closures(x);
-  auto alpha = [&](int c) { return std::max(x[kVars * c], 0.0); };
+  const auto& reg = s.numerics.regularisation;
+  // alpha_+ (smooth floor) weighs the closures, gravity and inertia; the continuity flux carries x.
+  auto alpha = [&](int c) { return smooth_alpha_floor(x[kVars * c], reg.coupled_alpha_floor_width); };
   auto add_force = [&](int c, const Eigen::Vector2d& f) {
     F[kVars * c + 1] += f.x();
     F[kVars * c + 2] += f.y();
@@ -96,11 +99,12 @@ void Residual::evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& F, const Back
     const double al = w * aP * k[P].lambda + (1 - w) * aN * k[N].lambda;
     const Eigen::Vector2d traction = solids_stress(G, am, al) * nrm * L;
     const double p_f = w * k[P].p_s + (1 - w) * k[N].p_s;
-    // Solids volume flux, central: alpha_f u_f.n L (see docs/coupled-step.md for why no
-    // Rhie-Chow-type solids-pressure flux is added in this slice).
-    const double a_f = w * aP + (1 - w) * aN;
+    // Solids volume flux alpha_f u_f.n L: u_f linear, alpha_f smoothly upwinded on u_f.n
+    // (regularisation.hpp), from the unfloored unknowns.
     const Eigen::Vector2d u_f = w * uP + (1 - w) * uN;
-    const double Q = a_f * u_f.dot(nrm) * L;
+    const double U_n = u_f.dot(nrm);
+    const double a_f = smooth_upwind_alpha(x[kVars * P], x[kVars * N], w, smooth_upwind_sign(U_n, reg.coupled_upwind_width_ms));
+    const double Q = a_f * U_n * L;
     F[kVars * P] -= Q;
     F[kVars * N] += Q;
     Eigen::Vector2d force = traction - p_f * L * nrm;
@@ -144,10 +148,39 @@ void Residual::evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& F, const Back
     const Eigen::Vector2d u = velocity(x, c);
     add_force(c, rho * a * A * g - d_.sink(c) * A * u);
     if (be) {
-      const double a_old = std::max(be->x_old[kVars * c], 0.0);
+      const double a_old = smooth_alpha_floor(be->x_old[kVars * c], reg.coupled_alpha_floor_width);
       F[kVars * c] -= (x[kVars * c] - be->x_old[kVars * c]) * A / be->dt;
       if (inertia) add_force(c, -rho * A / be->dt * (a * u - a_old * velocity(be->x_old, c)));
     }
+  }
+
+  // Dilute cells: momentum rows w (balance) + (1 - w) S (u_target - u), u_target the mean of the
+  // face neighbours' velocities (the wall's on a wall face) plus the settling velocity.
+  std::vector<Eigen::Vector2d> sum_u(n, Eigen::Vector2d::Zero());
+  std::vector<int> count(n, 0);
+  for (const Face& fc : m.faces()) {
+    if (fc.neighbour < 0) {
+      sum_u[fc.owner] += d_.wall_velocity(fc.centre);
+      ++count[fc.owner];
+      continue;
+    }
+    sum_u[fc.owner] += velocity(x, fc.neighbour);
+    sum_u[fc.neighbour] += velocity(x, fc.owner);
+    ++count[fc.owner];
+    ++count[fc.neighbour];
+  }
+  const double g_norm = g.norm();
+  const Eigen::Vector2d settling =
+      g_norm > 0 ? Eigen::Vector2d(reg.coupled_settling_ms * g / g_norm) : Eigen::Vector2d::Zero();
+  const double amax = s.particles.alpha_max;
+  for (int c = 0; c < n; ++c) {
+    const double wt = dilute_weight(alpha(c), reg.coupled_dilute_alpha, reg.coupled_dilute_width);
+    if (wt == 1.0) continue;
+    const double S = dilute_relaxation_coefficient(rho, amax, kGravity, m.area(c), d_.velocity_scale());
+    const Eigen::Vector2d target = sum_u[c] / count[c] + settling;
+    const Eigen::Vector2d cond = S * (target - velocity(x, c));
+    F[kVars * c + 1] = wt * F[kVars * c + 1] + (1 - wt) * cond.x();
+    F[kVars * c + 2] = wt * F[kVars * c + 2] + (1 - wt) * cond.y();
   }
   if (!be) F[0] = solids_volume(m, x) - volume_;
 }

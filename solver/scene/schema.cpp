@@ -326,6 +326,25 @@ std::vector<KeyInfo> build_keys() {
                         DRUMCAL_MEMBER(numerics.regularisation.theta_max_m2s2), "m2 s-2", positive,
                         "cap on the algebraic Theta (0.1 = fluctuations of 0.3 m/s, the wall "
                         "speed at 65 rpm); -> inf removes it"));
+  k.push_back(float_key("numerics.regularisation.coupled_alpha_floor_width",
+                        DRUMCAL_MEMBER(numerics.regularisation.coupled_alpha_floor_width), "-", nonnegative,
+                        "coupled step: width eps of the smooth floor alpha_+ = (x + sqrt(x^2 + eps^2))/2 "
+                        "of alpha_s in the closures; 0 = max(x, 0)"));
+  k.push_back(float_key("numerics.regularisation.coupled_dilute_alpha",
+                        DRUMCAL_MEMBER(numerics.regularisation.coupled_dilute_alpha), "-", open01,
+                        "coupled step: alpha_d of the dilute-cell weight w = (1 + tanh((alpha - "
+                        "alpha_d)/delta))/2; momentum rows = w (balance) + (1 - w) (dilute-cell condition)"));
+  k.push_back(float_key("numerics.regularisation.coupled_dilute_width",
+                        DRUMCAL_MEMBER(numerics.regularisation.coupled_dilute_width), "-", nonnegative,
+                        "coupled step: width delta of the dilute-cell weight; 0 = the step at alpha_d"));
+  k.push_back(float_key("numerics.regularisation.coupled_settling_ms",
+                        DRUMCAL_MEMBER(numerics.regularisation.coupled_settling_ms), "m s-1", nonnegative,
+                        "coupled step: settling speed v_t added (along g) to the neighbours' mean "
+                        "velocity that dilute cells take; 0 = the mean alone"));
+  k.push_back(float_key("numerics.regularisation.coupled_upwind_width_ms",
+                        DRUMCAL_MEMBER(numerics.regularisation.coupled_upwind_width_ms), "m s-1", nonnegative,
+                        "coupled step: width u_w of the smooth upwind sign U/sqrt(U^2 + u_w^2) of alpha_s "
+                        "in the continuity flux; 0 = first-order upwind, -> inf central"));
   k.push_back(float_key("numerics.regularisation.plastic_pressure_pa",
                         DRUMCAL_MEMBER(numerics.regularisation.plastic_pressure_pa), "Pa",
                         nonnegative,
