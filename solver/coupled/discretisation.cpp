@@ -47,12 +47,16 @@ Discretisation::Discretisation(const Scene& scene, DrumMesh mesh, Discretisation
     const Eigen::Matrix2d Mi = M.inverse();
     for (int k : nb) lsq_[c].push_back({k, Mi * (mesh_.centroid(k) - mesh_.centroid(c))});
   }
+  // Face steps a residual row reaches: 2 (face gradients of the cell gradients); 3 with the
+  // momentum-interpolation flux (the gradient of p_s, whose neighbours' p_s see their strain).
+  const int reach = scene_.numerics.regularisation.coupled_rhie_chow > 0 ? 3 : 2;
   stencil_.resize(n);
   for (int c = 0; c < n; ++c) {
     std::set<int> s{c};
-    for (int k : mesh_.neighbours(c)) {
-      s.insert(k);
-      for (int j : mesh_.neighbours(k)) s.insert(j);
+    for (int step = 0; step < reach; ++step) {
+      const std::set<int> front = s;
+      for (int k : front)
+        for (int j : mesh_.neighbours(k)) s.insert(j);
     }
     stencil_[c].assign(s.begin(), s.end());
   }

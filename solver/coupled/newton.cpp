@@ -18,6 +18,11 @@ NewtonReport newton_solve(const Residual& R, Eigen::VectorXd& x, const NewtonOpt
   const Discretisation& d = R.discretisation();
   const Eigen::VectorXd rs = R.row_scale(be);
   auto norm = [&](const Eigen::VectorXd& F) { return F.cwiseQuotient(rs).lpNorm<Eigen::Infinity>(); };
+  auto worst_row = [&](const Eigen::VectorXd& F) {
+    Eigen::Index i = 0;
+    F.cwiseQuotient(rs).cwiseAbs().maxCoeff(&i);
+    return static_cast<int>(i);
+  };
   Eigen::VectorXd V = Eigen::VectorXd::Zero(x.size());  // pseudo-time accumulation weights
   for (int c = 0; c < d.num_cells(); ++c) {
     const double A = d.mesh().area(c);
@@ -31,6 +36,7 @@ NewtonReport newton_solve(const Residual& R, Eigen::VectorXd& x, const NewtonOpt
   Eigen::VectorXd F = R(x, be), F_new, x_new;
   double r = norm(F), dtau = opt.ptc_dtau0;
   rep.residual_history.push_back(r);
+  rep.worst_row_history.push_back(worst_row(F));
   for (int it = 0; it < opt.max_iterations; ++it) {
     if (!std::isfinite(r)) {
       rep.reason = "the residual is not finite";
@@ -87,14 +93,67 @@ NewtonReport newton_solve(const Residual& R, Eigen::VectorXd& x, const NewtonOpt
       x = x_new;
       F = F_new;
       r = r_new;
+      rep.step_history.push_back(lambda);
     }
     rep.residual_history.push_back(r);
+    rep.worst_row_history.push_back(worst_row(F));
   }
   if (!rep.converged && rep.reason.empty()) {
     if (r <= opt.tol) rep.converged = true;
     else rep.reason = "no convergence in " + std::to_string(opt.max_iterations) + " iterations (residual " + std::to_string(r) + ")";
   }
   rep.residual_evaluations = jac.residual_evaluations();
+  return rep;
+}
+
+MarchReport march_to_steady(const Residual& R, Eigen::VectorXd& x, const MarchOptions& opt) {
+  MarchReport rep;
+  const Eigen::VectorXd rs = R.row_scale();
+  NewtonOptions step;
+  step.tol = opt.step_tol;
+  step.max_iterations = opt.step_max_iterations;
+  double dt = opt.dt0;
+  double r = R(x).cwiseQuotient(rs).lpNorm<Eigen::Infinity>();
+  while (r > opt.handover_residual) {
+    if (rep.steps >= opt.max_steps) {
+      rep.reason = "no handover in " + std::to_string(opt.max_steps) + " steps (steady residual " + std::to_string(r) + ")";
+      return rep;
+    }
+    if (!std::isfinite(r)) {
+      rep.reason = "the steady residual is not finite at t = " + std::to_string(rep.time_s) + " s";
+      return rep;
+    }
+    Eigen::VectorXd xs = x;
+    const BackwardEulerTerms be{x, dt};
+    const NewtonReport n = newton_solve(R, xs, step, &be);
+    rep.step_newton_iterations += n.iterations;
+    rep.jacobian_s += n.jacobian_s;
+    rep.factorisation_s += n.factorisation_s;
+    if (!n.converged) {
+      ++rep.rejected_steps;
+      dt *= 0.5;
+      if (dt < opt.dt_min) {
+        rep.reason = "step below dt_min at t = " + std::to_string(rep.time_s) + " s (" + n.reason + ")";
+        return rep;
+      }
+      continue;
+    }
+    x = xs;
+    rep.time_s += dt;
+    ++rep.steps;
+    rep.dt.push_back(dt);
+    r = R(x).cwiseQuotient(rs).lpNorm<Eigen::Infinity>();
+    rep.steady_residual.push_back(r);
+    if (n.iterations <= opt.easy_iterations) dt = std::min(opt.dt_max, dt * opt.grow);
+  }
+  NewtonOptions steady;
+  steady.tol = opt.tol;
+  steady.max_iterations = opt.steady_max_iterations;
+  rep.steady = newton_solve(R, x, steady);
+  rep.jacobian_s += rep.steady.jacobian_s;
+  rep.factorisation_s += rep.steady.factorisation_s;
+  rep.converged = rep.steady.converged;
+  if (!rep.converged) rep.reason = "steady Newton after the march: " + rep.steady.reason;
   return rep;
 }
 

@@ -32,6 +32,8 @@ struct NewtonReport {
   int continuation_steps = 0;   ///< iterations taken with a finite dtau
   std::vector<double> residual_history;  ///< scaled max norm of F at every iterate, the start included
   std::vector<double> dtau_history;      ///< pseudo-time step of every accepted continuation step [s]
+  std::vector<double> step_history;      ///< line-search factor of every accepted Newton step
+  std::vector<int> worst_row_history;    ///< row of the largest scaled |F| at every iterate
   double jacobian_s = 0, factorisation_s = 0;
   int colours = 0;
   long residual_evaluations = 0;
@@ -41,5 +43,36 @@ struct NewtonReport {
 /// Solves F(x) = 0 (steady, be == nullptr, or one backward-Euler step) from x in place.
 NewtonReport newton_solve(const Residual& residual, Eigen::VectorXd& x, const NewtonOptions& opt,
                           const BackwardEulerTerms* be = nullptr);
+
+/// Time marching to the steady state: backward-Euler steps F(x; x_old, dt) = 0, each solved by
+/// Newton to step_tol, dt multiplied by grow after a step that took at most easy_iterations and
+/// halved after a failed one; once the steady residual of a step's result is below
+/// handover_residual, steady Newton (dtau = inf) finishes to tol.
+struct MarchOptions {
+  double dt0 = 1e-3;            ///< first step [s]
+  double dt_min = 1e-7;         ///< give up below this step [s]
+  double dt_max = 1e3;          ///< [s]
+  double grow = 1.5;
+  int easy_iterations = 4;
+  double step_tol = 1e-8;       ///< Newton tolerance of each step (scaled max norm)
+  int step_max_iterations = 8;
+  int max_steps = 2000;
+  double handover_residual = 1e-4;  ///< steady scaled residual at which steady Newton takes over
+  double tol = 1e-8;            ///< final steady tolerance
+  int steady_max_iterations = 20;
+};
+
+struct MarchReport {
+  bool converged = false;
+  int steps = 0, rejected_steps = 0, step_newton_iterations = 0;
+  double time_s = 0;                       ///< physical time marched [s]
+  std::vector<double> steady_residual;     ///< steady scaled residual after every accepted step
+  std::vector<double> dt;                  ///< size of every accepted step [s]
+  NewtonReport steady;                     ///< the final steady Newton solve
+  double jacobian_s = 0, factorisation_s = 0;
+  std::string reason;
+};
+
+MarchReport march_to_steady(const Residual& residual, Eigen::VectorXd& x, const MarchOptions& opt);
 
 }  // namespace drumcal::coupled

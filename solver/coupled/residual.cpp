@@ -64,6 +64,28 @@ std::vector<CellClosures> Residual::closures(const Eigen::VectorXd& x) const {
            fr.mu_fr;
     k.lambda = ktgf::lambda_s(a, rho, dp, e, k.g0, k.theta);
   }
+  // Second pass: the least-squares gradient of p_s and the momentum diagonal estimate of the
+  // momentum-interpolation flux (residual.cpp, interior faces).
+  const DrumMesh& m = d_.mesh();
+  for (int c = 0; c < n; ++c)
+    for (const LsqTerm& t : d_.lsq(c)) out[c].grad_p += (out[t.cell].p_s - out[c].p_s) * t.weight;
+  for (const Face& fc : m.faces()) {
+    const int P = fc.owner, N = fc.neighbour;
+    const double aP = smooth_alpha_floor(x[kVars * P], reg.coupled_alpha_floor_width);
+    if (N < 0) {
+      out[P].a_diag += aP * out[P].mu * fc.length / fc.dist;
+      continue;
+    }
+    const double aN = smooth_alpha_floor(x[kVars * N], reg.coupled_alpha_floor_width);
+    const double am = fc.weight * aP * out[P].mu + (1 - fc.weight) * aN * out[N].mu;
+    out[P].a_diag += am * fc.length / fc.dist;
+    out[N].a_diag += am * fc.length / fc.dist;
+  }
+  for (int c = 0; c < n; ++c) {
+    const double a = smooth_alpha_floor(x[kVars * c], reg.coupled_alpha_floor_width);
+    const double wt = dilute_weight(a, reg.coupled_dilute_alpha, reg.coupled_dilute_width);
+    out[c].a_diag += (1 - wt) * dilute_relaxation_coefficient(rho, amax, kGravity, m.area(c), d_.velocity_scale());
+  }
   return out;
 }
 
@@ -104,7 +126,15 @@ void Residual::evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& F, const Back
     const Eigen::Vector2d u_f = w * uP + (1 - w) * uN;
     const double U_n = u_f.dot(nrm);
     const double a_f = smooth_upwind_alpha(x[kVars * P], x[kVars * N], w, smooth_upwind_sign(U_n, reg.coupled_upwind_width_ms));
-    const double Q = a_f * U_n * L;
+    double Q = a_f * U_n * L;
+    if (reg.coupled_rhie_chow > 0) {
+      // Momentum interpolation of the solids-pressure part of the face velocity: the compact
+      // difference of p_s against the interpolated cell gradients, D_f = A / a_P interpolated.
+      // It vanishes for p_s linear in x (a uniform bed at rest under gravity, uniform p_s).
+      const double D_f = w * m.area(P) / k[P].a_diag + (1 - w) * m.area(N) / k[N].a_diag;
+      const double dp = (k[N].p_s - k[P].p_s) / dist - (w * k[P].grad_p + (1 - w) * k[N].grad_p).dot(ev);
+      Q -= reg.coupled_rhie_chow * a_f * D_f * dp * L;
+    }
     F[kVars * P] -= Q;
     F[kVars * N] += Q;
     Eigen::Vector2d force = traction - p_f * L * nrm;
@@ -132,7 +162,9 @@ void Residual::evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& F, const Back
       const Eigen::Matrix2d tau = solids_stress(k[P].grad_u, aP * k[P].mu, aP * k[P].lambda);
       force += nrm.dot(tau * nrm) * L * nrm;
       if (d_.wall_kind() == WallKind::JohnsonJackson) {
-        const double slip = (uP + k[P].grad_u * r - uw).dot(t);
+        // numerics.wall_slip_extrapolation: the slip at the face (cell value + gradient . r) or at the cell centre
+        const Eigen::Vector2d u_wall_side = s.numerics.wall_slip_extrapolation ? Eigen::Vector2d(uP + k[P].grad_u * r) : uP;
+        const double slip = (u_wall_side - uw).dot(t);
         const double n_f = d_.wall_normal_stress() == WallNormalStress::FrictionalPressure ? k[P].p_fr : k[P].p_kin;
         const WallResponse wr = d_.wall().evaluate({aP, k[P].g0, k[P].theta, slip, n_f});
         force += wr.tau * L * t;

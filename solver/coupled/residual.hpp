@@ -33,6 +33,8 @@ struct BackwardEulerTerms {
 struct CellClosures {
   double theta = 0, g0 = 0, p_s = 0, c_s = 0, p_fr = 0, p_kin = 0, mu = 0, lambda = 0;
   Eigen::Matrix2d grad_u = Eigen::Matrix2d::Zero();  ///< grad_u(i, j) = d u_i / d x_j
+  Eigen::Vector2d grad_p = Eigen::Vector2d::Zero();  ///< least-squares gradient of p_s [Pa m-1]
+  double a_diag = 0;  ///< momentum diagonal estimate sum_f (alpha mu)_f L_f / d_f + (1 - w) S [kg m-1 s-1]
 };
 
 class Residual {

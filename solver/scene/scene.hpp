@@ -129,11 +129,12 @@ struct RegularisationSpec {
   double mu_i_barker_gray_alpha = 1.9;  ///< alpha of the low-I branch sqrt(alpha / ln(A_-/I)) (B&G: 1.9)
   // The coupled step's smooth switches (solver/coupled/regularisation.hpp, docs/coupled-step.md);
   // the segregated step does not read them.
-  double coupled_alpha_floor_width = 1e-6;  ///< eps of alpha_+ = (x + sqrt(x^2 + eps^2)) / 2 [-]
+  double coupled_alpha_floor_width = 1e-4;  ///< eps of alpha_+ = (x + sqrt(x^2 + eps^2)) / 2 [-]
   double coupled_dilute_alpha = 1e-3;       ///< alpha_d of the dilute-cell weight [-]
   double coupled_dilute_width = 2.5e-4;     ///< delta of w = (1 + tanh((alpha - alpha_d) / delta)) / 2 [-]
-  double coupled_settling_ms = 0.1;         ///< v_t of the dilute cells' target velocity [m s-1]
+  double coupled_settling_ms = 0.0;         ///< v_t of the dilute cells' target velocity [m s-1]
   double coupled_upwind_width_ms = 1e-3;    ///< u_w of the smooth upwind sign U / sqrt(U^2 + u_w^2) [m s-1]
+  double coupled_rhie_chow = 0.0;           ///< factor c of the solids-pressure momentum-interpolation flux (0 = off) [-]
 };
 
 struct NumericsSpec {

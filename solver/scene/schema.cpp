@@ -345,6 +345,10 @@ std::vector<KeyInfo> build_keys() {
                         DRUMCAL_MEMBER(numerics.regularisation.coupled_upwind_width_ms), "m s-1", nonnegative,
                         "coupled step: width u_w of the smooth upwind sign U/sqrt(U^2 + u_w^2) of alpha_s "
                         "in the continuity flux; 0 = first-order upwind, -> inf central"));
+  k.push_back(float_key("numerics.regularisation.coupled_rhie_chow",
+                        DRUMCAL_MEMBER(numerics.regularisation.coupled_rhie_chow), "-", nonnegative,
+                        "coupled step: factor c of the solids-pressure momentum-interpolation flux "
+                        "-c D_f L [(p_N - p_P)/d - mean(grad p_s).e], D_f = A / a_P; 0 = off"));
   k.push_back(float_key("numerics.regularisation.plastic_pressure_pa",
                         DRUMCAL_MEMBER(numerics.regularisation.plastic_pressure_pa), "Pa",
                         nonnegative,

@@ -10,8 +10,12 @@
 #include "coupled/discretisation.hpp"
 #include "coupled/jacobian.hpp"
 #include "coupled/newton.hpp"
+#include "coupled/regularisation.hpp"
 #include "coupled/residual.hpp"
 #include "common/input_error.hpp"
+#include "core/two_fluid_solver.hpp"
+#include "linear/klu_refactor_lu.hpp"
+#include "scene/scene_io.hpp"
 #include "scene/scene.hpp"
 
 using namespace drumcal;
@@ -103,6 +107,9 @@ TEST(CoupledStep, JacobianMatchesCentralDifferencesEntryByEntry) {
   jj.models.friction.model = "johnson_jackson";
   jj.wall.solids = "no_slip";
   cases.push_back({"johnson_jackson friction (alpha_s > alpha_min), no-slip wall", jj, 0.55, 0.03});
+  Scene rc = generic_scene();
+  rc.numerics.regularisation.coupled_rhie_chow = 1.0;  // three-face-step stencil
+  cases.push_back({"proposed friction, momentum-interpolation flux on", rc, 0.45, 0.08});
   for (const Case& c : cases) {
     const Discretisation d(c.scene, grid(c.scene.drum.radius(), 3, 16));
     const Eigen::VectorXd x = perturbed(d, c.alpha, c.spread, 0.05, 7);
@@ -118,7 +125,9 @@ TEST(CoupledStep, JacobianMatchesCentralDifferencesEntryByEntry) {
     EXPECT_LT(small, 1e-8) << c.name;
     EXPECT_LT(rel_be, 1e-6) << c.name;
     EXPECT_LT(small_be, 1e-8) << c.name;
-    EXPECT_LT(colours, kVars * d.num_cells()) << "the colouring saves nothing";
+    // (the three-step stencil of the momentum-interpolation flux covers all 49 cells of this grid)
+    if (c.scene.numerics.regularisation.coupled_rhie_chow == 0)
+      EXPECT_LT(colours, kVars * d.num_cells()) << "the colouring saves nothing";
   }
 }
 
@@ -378,3 +387,81 @@ TEST(CoupledStep, BackwardEulerStepsConserveTheVolumeAndReachTheSteadyState) {
   EXPECT_LT(steady_residual, 1e-9);
   EXPECT_LT(max_rigid_deviation(d, x), 1e-8);
 }
+
+TEST(CoupledStep, SmoothSwitchesApproachTheirSharpLimits) {
+  // alpha_+: above max(x, 0) by at most eps / 2 (at x = 0), positive for x < 0, exact at eps = 0.
+  for (double eps : {1e-2, 1e-3, 1e-4}) {
+    double worst = 0;
+    for (double xv = -0.1; xv <= 0.7; xv += 1e-4) {
+      const double d = smooth_alpha_floor(xv, eps) - std::max(xv, 0.0);
+      EXPECT_GT(d, 0.0) << xv;
+      worst = std::max(worst, d);
+    }
+    EXPECT_NEAR(worst, eps / 2, 1e-3 * eps) << eps;
+    EXPECT_NEAR(smooth_alpha_floor(0.5, eps), 0.5, eps * eps);
+  }
+  EXPECT_EQ(smooth_alpha_floor(-0.2, 0.0), 0.0);
+  EXPECT_EQ(smooth_alpha_floor(0.3, 0.0), 0.3);
+  // Dilute weight: the step H(alpha - alpha_d) ten widths away from alpha_d, and at width 0.
+  for (double delta : {1e-3, 1e-4, 1e-5}) {
+    EXPECT_LT(1.0 - dilute_weight(1e-2 + 10 * delta, 1e-2, delta), 1e-8);
+    EXPECT_LT(dilute_weight(1e-2 - 10 * delta, 1e-2, delta), 1e-8);
+    EXPECT_DOUBLE_EQ(dilute_weight(1e-2, 1e-2, delta), 0.5);
+  }
+  EXPECT_EQ(dilute_weight(0.02, 0.01, 0.0), 1.0);
+  EXPECT_EQ(dilute_weight(0.005, 0.01, 0.0), 0.0);
+  // Smooth upwinding: first-order upwind for |U| >> u_w, the linear interpolation at U = 0 and
+  // for u_w -> inf.
+  const double aP = 0.6, aN = 0.1, w = 0.4;
+  for (double uw : {1e-2, 1e-3, 1e-4}) {
+    EXPECT_NEAR(smooth_upwind_alpha(aP, aN, w, smooth_upwind_sign(100 * uw, uw)), aP, 1e-4 * (aP - aN));
+    EXPECT_NEAR(smooth_upwind_alpha(aP, aN, w, smooth_upwind_sign(-100 * uw, uw)), aN, 1e-4 * (aP - aN));
+    EXPECT_DOUBLE_EQ(smooth_upwind_alpha(aP, aN, w, smooth_upwind_sign(0.0, uw)), w * aP + (1 - w) * aN);
+  }
+  EXPECT_NEAR(smooth_upwind_alpha(aP, aN, w, smooth_upwind_sign(0.1, 1e6)), w * aP + (1 - w) * aN, 1e-7);
+  EXPECT_EQ(smooth_upwind_alpha(aP, aN, w, smooth_upwind_sign(0.1, 0.0)), aP);
+}
+
+TEST(CoupledStep, EmptyCellsTakeTheDiluteConditionAndTheJacobianIsRegular) {
+  // The part-filled drum (default scene, 10 mm, flat bed, random velocities). With the sharp
+  // floor (eps = 0) every physical term of an empty cell with empty neighbours vanishes, so its
+  // momentum rows are exactly (1 - w(0)) S (mean of the neighbours' velocities - u). Without the
+  // dilute condition these rows were identically zero and the Jacobian singular; with it KLU
+  // factorises the steady Jacobian and solves to its residual check.
+  Scene s = load_scene(std::string(DRUMCAL_SOURCE_ROOT) + "/experiments/study/case06.toml",
+                       {"models.granular_temperature.model=algebraic", "numerics.cell_size_m=0.01",
+                        "numerics.regularisation.coupled_alpha_floor_width=0"});
+  TwoFluidSolver bed(s);
+  bed.initialise_flat_bed();
+  const Discretisation d(s, bed.mesh());
+  Eigen::VectorXd x = perturbed(d, 0.0, 0.0, 0.05, 21);
+  for (int c = 0; c < d.num_cells(); ++c) x[kVars * c] = bed.field().alpha_s[c];
+  const Residual R(d, solids_volume(d.mesh(), x));
+  const Eigen::VectorXd F = R(x);
+  const auto& reg = s.numerics.regularisation;
+  const double w0 = dilute_weight(0.0, reg.coupled_dilute_alpha, reg.coupled_dilute_width);
+  int checked = 0;
+  double worst = 0;
+  for (int c = 1; c < d.num_cells(); ++c) {
+    const std::vector<int> nb = d.mesh().neighbours(c);
+    bool empty = x[kVars * c] == 0.0;
+    for (int k : nb) empty = empty && x[kVars * k] == 0.0;
+    if (!empty || static_cast<int>(nb.size()) != 4) continue;  // interior cells only (no wall face)
+    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+    for (int k : nb) mean += Eigen::Vector2d(x[kVars * k + 1], x[kVars * k + 2]) / nb.size();
+    const double S = dilute_relaxation_coefficient(s.particles.density_kgm3, s.particles.alpha_max, kGravity,
+                                                   d.mesh().area(c), d.velocity_scale());
+    const Eigen::Vector2d expect = (1 - w0) * S * (mean - Eigen::Vector2d(x[kVars * c + 1], x[kVars * c + 2]));
+    worst = std::max(worst, (Eigen::Vector2d(F[kVars * c + 1], F[kVars * c + 2]) - expect).norm() / expect.norm());
+    ++checked;
+  }
+  std::printf("[coupled empty cells] %d empty interior cells: momentum rows = the dilute condition to %.1e\n", checked,
+              worst);
+  EXPECT_GT(checked, 10);
+  EXPECT_LT(worst, 1e-12);
+  ColouredJacobian jac(R);
+  KluRefactorLU lu;
+  ASSERT_TRUE(lu.factorize(jac.evaluate(x))) << "singular steady Jacobian on the part-filled drum";
+  EXPECT_EQ(lu.solve(-F).size(), F.size());
+}
+
