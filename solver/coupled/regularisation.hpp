@@ -33,10 +33,10 @@ inline double dilute_weight(double alpha, double alpha_d, double delta) {
 ///   S (u_target - u_c),  S = rho_s alpha_max g A_c / U_ref,
 /// so that a velocity error of U_ref weighs as much as the packed cell's weight in the physical
 /// rows (the same row scale). u_target is the mean of the cell's face neighbours' velocities (the
-/// wall velocity on a wall face) plus the settling velocity v_t g / |g|: solids that enter an
-/// empty cell fall through it (MFiX sets dilute cells to the neighbours' mean; the settling term
-/// makes every empty cell drain downward, so the continuity rows of the freeboard have an
-/// upstream end and fix alpha_s = 0 there).
+/// wall velocity on a wall face) plus the settling velocity v_t g / |g|
+/// (`numerics.regularisation.coupled_settling_ms`, default 0). MFiX sets dilute cells to the
+/// neighbours' mean; v_t > 0 makes the freeboard drain downward, but the surface cells then see
+/// the freeboard's larger velocities in their strain rates (docs/coupled-step.md, finding 5).
 inline double dilute_relaxation_coefficient(double rho_s, double alpha_max, double g, double area, double u_ref) {
   return rho_s * alpha_max * g * area / u_ref;
 }
