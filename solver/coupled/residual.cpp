@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "closures/ktgf.hpp"
+#include "coupled/regularisation.hpp"
 
 namespace drumcal::coupled {
 
@@ -32,7 +33,7 @@ std::vector<CellClosures> Residual::closures(const Eigen::VectorXd& x) const {
   std::vector<CellClosures> out(n);
   for (int c = 0; c < n; ++c) {
     CellClosures& k = out[c];
-    const double a = std::max(x[kVars * c], 0.0);
+    const double a = smooth_alpha_floor(x[kVars * c], reg.coupled_alpha_floor_width);
     const Eigen::Vector2d uc = velocity(x, c);
     for (const LsqTerm& t : d_.lsq(c)) {
       k.grad_u += (velocity(x, t.cell) - uc) * t.weight.transpose();
@@ -63,6 +64,28 @@ std::vector<CellClosures> Residual::closures(const Eigen::VectorXd& x) const {
            fr.mu_fr;
     k.lambda = ktgf::lambda_s(a, rho, dp, e, k.g0, k.theta);
   }
+  // Second pass: the least-squares gradient of p_s and the momentum diagonal estimate of the
+  // momentum-interpolation flux (residual.cpp, interior faces).
+  const DrumMesh& m = d_.mesh();
+  for (int c = 0; c < n; ++c)
+    for (const LsqTerm& t : d_.lsq(c)) out[c].grad_p += (out[t.cell].p_s - out[c].p_s) * t.weight;
+  for (const Face& fc : m.faces()) {
+    const int P = fc.owner, N = fc.neighbour;
+    const double aP = smooth_alpha_floor(x[kVars * P], reg.coupled_alpha_floor_width);
+    if (N < 0) {
+      out[P].a_diag += aP * out[P].mu * fc.length / fc.dist;
+      continue;
+    }
+    const double aN = smooth_alpha_floor(x[kVars * N], reg.coupled_alpha_floor_width);
+    const double am = fc.weight * aP * out[P].mu + (1 - fc.weight) * aN * out[N].mu;
+    out[P].a_diag += am * fc.length / fc.dist;
+    out[N].a_diag += am * fc.length / fc.dist;
+  }
+  for (int c = 0; c < n; ++c) {
+    const double a = smooth_alpha_floor(x[kVars * c], reg.coupled_alpha_floor_width);
+    const double wt = dilute_weight(a, reg.coupled_dilute_alpha, reg.coupled_dilute_width);
+    out[c].a_diag += (1 - wt) * dilute_relaxation_coefficient(rho, amax, kGravity, m.area(c), d_.velocity_scale());
+  }
   return out;
 }
 
@@ -74,7 +97,9 @@ void Residual::evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& F, const Back
   const int n = m.num_cells();
   F.setZero(kVars * n);
   const std::vector<CellClosures> k = closures(x);
-  auto alpha = [&](int c) { return std::max(x[kVars * c], 0.0); };
+  const auto& reg = s.numerics.regularisation;
+  // alpha_+ (smooth floor) weighs the closures, gravity and inertia; the continuity flux carries x.
+  auto alpha = [&](int c) { return smooth_alpha_floor(x[kVars * c], reg.coupled_alpha_floor_width); };
   auto add_force = [&](int c, const Eigen::Vector2d& f) {
     F[kVars * c + 1] += f.x();
     F[kVars * c + 2] += f.y();
@@ -96,11 +121,20 @@ void Residual::evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& F, const Back
     const double al = w * aP * k[P].lambda + (1 - w) * aN * k[N].lambda;
     const Eigen::Vector2d traction = solids_stress(G, am, al) * nrm * L;
     const double p_f = w * k[P].p_s + (1 - w) * k[N].p_s;
-    // Solids volume flux, central: alpha_f u_f.n L (see docs/coupled-step.md for why no
-    // Rhie-Chow-type solids-pressure flux is added in this slice).
-    const double a_f = w * aP + (1 - w) * aN;
+    // Solids volume flux alpha_f u_f.n L: u_f linear, alpha_f smoothly upwinded on u_f.n
+    // (regularisation.hpp), from the unfloored unknowns.
     const Eigen::Vector2d u_f = w * uP + (1 - w) * uN;
-    const double Q = a_f * u_f.dot(nrm) * L;
+    const double U_n = u_f.dot(nrm);
+    const double a_f = smooth_upwind_alpha(x[kVars * P], x[kVars * N], w, smooth_upwind_sign(U_n, reg.coupled_upwind_width_ms));
+    double Q = a_f * U_n * L;
+    if (reg.coupled_rhie_chow > 0) {
+      // Momentum interpolation of the solids-pressure part of the face velocity: the compact
+      // difference of p_s against the interpolated cell gradients, D_f = A / a_P interpolated.
+      // It vanishes for p_s linear in x (a uniform bed at rest under gravity, uniform p_s).
+      const double D_f = w * m.area(P) / k[P].a_diag + (1 - w) * m.area(N) / k[N].a_diag;
+      const double dp = (k[N].p_s - k[P].p_s) / dist - (w * k[P].grad_p + (1 - w) * k[N].grad_p).dot(ev);
+      Q -= reg.coupled_rhie_chow * a_f * D_f * dp * L;
+    }
     F[kVars * P] -= Q;
     F[kVars * N] += Q;
     Eigen::Vector2d force = traction - p_f * L * nrm;
@@ -128,7 +162,9 @@ void Residual::evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& F, const Back
       const Eigen::Matrix2d tau = solids_stress(k[P].grad_u, aP * k[P].mu, aP * k[P].lambda);
       force += nrm.dot(tau * nrm) * L * nrm;
       if (d_.wall_kind() == WallKind::JohnsonJackson) {
-        const double slip = (uP + k[P].grad_u * r - uw).dot(t);
+        // numerics.wall_slip_extrapolation: the slip at the face (cell value + gradient . r) or at the cell centre
+        const Eigen::Vector2d u_wall_side = s.numerics.wall_slip_extrapolation ? Eigen::Vector2d(uP + k[P].grad_u * r) : uP;
+        const double slip = (u_wall_side - uw).dot(t);
         const double n_f = d_.wall_normal_stress() == WallNormalStress::FrictionalPressure ? k[P].p_fr : k[P].p_kin;
         const WallResponse wr = d_.wall().evaluate({aP, k[P].g0, k[P].theta, slip, n_f});
         force += wr.tau * L * t;
@@ -144,10 +180,39 @@ void Residual::evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& F, const Back
     const Eigen::Vector2d u = velocity(x, c);
     add_force(c, rho * a * A * g - d_.sink(c) * A * u);
     if (be) {
-      const double a_old = std::max(be->x_old[kVars * c], 0.0);
+      const double a_old = smooth_alpha_floor(be->x_old[kVars * c], reg.coupled_alpha_floor_width);
       F[kVars * c] -= (x[kVars * c] - be->x_old[kVars * c]) * A / be->dt;
       if (inertia) add_force(c, -rho * A / be->dt * (a * u - a_old * velocity(be->x_old, c)));
     }
+  }
+
+  // Dilute cells: momentum rows w (balance) + (1 - w) S (u_target - u), u_target the mean of the
+  // face neighbours' velocities (the wall's on a wall face) plus the settling velocity.
+  std::vector<Eigen::Vector2d> sum_u(n, Eigen::Vector2d::Zero());
+  std::vector<int> count(n, 0);
+  for (const Face& fc : m.faces()) {
+    if (fc.neighbour < 0) {
+      sum_u[fc.owner] += d_.wall_velocity(fc.centre);
+      ++count[fc.owner];
+      continue;
+    }
+    sum_u[fc.owner] += velocity(x, fc.neighbour);
+    sum_u[fc.neighbour] += velocity(x, fc.owner);
+    ++count[fc.owner];
+    ++count[fc.neighbour];
+  }
+  const double g_norm = g.norm();
+  const Eigen::Vector2d settling =
+      g_norm > 0 ? Eigen::Vector2d(reg.coupled_settling_ms * g / g_norm) : Eigen::Vector2d::Zero();
+  const double amax = s.particles.alpha_max;
+  for (int c = 0; c < n; ++c) {
+    const double wt = dilute_weight(alpha(c), reg.coupled_dilute_alpha, reg.coupled_dilute_width);
+    if (wt == 1.0) continue;
+    const double S = dilute_relaxation_coefficient(rho, amax, kGravity, m.area(c), d_.velocity_scale());
+    const Eigen::Vector2d target = sum_u[c] / count[c] + settling;
+    const Eigen::Vector2d cond = S * (target - velocity(x, c));
+    F[kVars * c + 1] = wt * F[kVars * c + 1] + (1 - wt) * cond.x();
+    F[kVars * c + 2] = wt * F[kVars * c + 2] + (1 - wt) * cond.y();
   }
   if (!be) F[0] = solids_volume(m, x) - volume_;
 }
