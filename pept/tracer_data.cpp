@@ -143,20 +143,28 @@ Eigen::Vector2d project(const DrumHeader& h, const Eigen::Vector3d& p) {
   return {d.dot(ex), d.dot(ey)};
 }
 
-std::vector<TrackSegment> read_tracer_csv(const std::string& path, const DrumHeader& h,
-                                          TracerFileInfo* info, double gap_factor, bool sort_times) {
-  if (const std::string why = input_file_problem(path); !why.empty())
-    throw InputError(path + ": cannot open tracer file: " + why);
-  std::ifstream in(path);
-  std::string line;
-  if (!std::getline(in, line)) throw_input_error(path, 1, "", "empty tracer file (need a header row t_s,x,y,z[,id])");
-  std::vector<std::string> cols;
+namespace {
+
+/// The columns a tracer file's header row names: t_s, x, y, z (optionally x_m / x_mm, ... in
+/// the declared units) and an optional tracer id; -1 for an absent one.
+struct TracerColumns {
+  std::vector<std::string> names;
+  int t = -1, x = -1, y = -1, z = -1, id = -1;
+};
+
+TracerColumns tracer_columns(const std::string& path, const std::string& line, const DrumHeader& h) {
+  TracerColumns tc;
+  std::vector<std::string>& cols = tc.names;
   {
     std::stringstream ss(line);
     std::string c;
     while (std::getline(ss, c, ',')) cols.push_back(trim(c));
   }
-  int ct = -1, cx = -1, cy = -1, cz = -1, cid = -1;
+  int& ct = tc.t;
+  int& cx = tc.x;
+  int& cy = tc.y;
+  int& cz = tc.z;
+  int& cid = tc.id;
   for (int i = 0; i < static_cast<int>(cols.size()); ++i) {
     const std::string& c = cols[i];
     auto coord = [&](char axis, int& slot) {
@@ -181,6 +189,21 @@ std::vector<TrackSegment> read_tracer_csv(const std::string& path, const DrumHea
   if (ct < 0 || cx < 0 || cy < 0 || cz < 0)
     throw_input_error(path, 1, "", "header row '" + line + "' must name the columns t_s, x, y, z (optionally "
                       "x_m/x_mm, ..., and id)");
+  return tc;
+}
+
+}  // namespace
+
+std::vector<TrackSegment> read_tracer_csv(const std::string& path, const DrumHeader& h,
+                                          TracerFileInfo* info, double gap_factor, bool sort_times) {
+  if (const std::string why = input_file_problem(path); !why.empty())
+    throw InputError(path + ": cannot open tracer file: " + why);
+  std::ifstream in(path);
+  std::string line;
+  if (!std::getline(in, line)) throw_input_error(path, 1, "", "empty tracer file (need a header row t_s,x,y,z[,id])");
+  const TracerColumns tc = tracer_columns(path, line, h);
+  const std::vector<std::string>& cols = tc.names;
+  const int ct = tc.t, cx = tc.x, cy = tc.y, cz = tc.z, cid = tc.id;
   struct Row { double t; Eigen::Vector3d p; int line; };
   std::map<std::string, std::vector<Row>> by_id;
   long n = 0;
