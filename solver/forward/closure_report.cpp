@@ -78,7 +78,10 @@ nlohmann::json closure_parameters(const Scene& s) {
       {"i2d_floor_s2", reg.i2d_floor_s2},
       {"mu_fr_max_pas", reg.mu_fr_max_pas},
       {"theta_min_m2s2", reg.theta_min_m2s2},
-      {"slip_smoothing_ms", reg.slip_smoothing_ms}};
+      {"slip_smoothing_ms", reg.slip_smoothing_ms},
+      {"plastic_pressure_pa", reg.plastic_pressure_pa},
+      {"plastic_onset", reg.plastic_onset},
+      {"plastic_exponent", reg.plastic_exponent}};
 }
 
 }  // namespace
@@ -99,9 +102,16 @@ nlohmann::json closure_report(const Scene& s, const ClosureState& st) {
   j["dg0_dalpha"] = g.slope;
   j["g0_unregularised"] =
       a < p.alpha_max ? nlohmann::json(ktgf::g0_ogawa(a, p.alpha_max)) : nlohmann::json(nullptr);
-  const double p_s = ktgf::solids_pressure(a, rho, e, g.value, theta);
+  // The granular pressure as the two-fluid step composes it: Eq. 17 plus the plastic packing
+  // pressure (numerics.regularisation.plastic_*); the frictional model and the wall see the sum.
+  const double p_kc = ktgf::solids_pressure(a, rho, e, g.value, theta);
+  const ktgf::ValueSlope pl =
+      ktgf::plastic_pressure(a, reg.plastic_pressure_pa, reg.plastic_onset, p.alpha_max, reg.plastic_exponent);
+  const double p_s = p_kc + pl.value;
+  j["p_s_kinetic_collisional"] = p_kc;
+  j["p_plastic"] = pl.value;
   j["p_s"] = p_s;
-  j["dp_s_dalpha"] = ktgf::dsolids_pressure_dalpha(a, rho, e, g.value, g.slope, theta);
+  j["dp_s_dalpha"] = ktgf::dsolids_pressure_dalpha(a, rho, e, g.value, g.slope, theta) + pl.slope;
   const double mu_col = ktgf::mu_s_collisional(a, rho, d, e, g.value, theta);
   const double mu_kin = ktgf::mu_s_kinetic(a, rho, d, e, g.value, theta);
   j["mu_s_col"] = mu_col;

@@ -5,6 +5,7 @@
 
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -65,6 +66,29 @@ TEST(Cli, ClosuresPrintsEveryClosureAsJson) {
   // Wall: N_f = p_s (proposed), delta 30 deg: tau_f = -p_s tan(30) 0.05/sqrt(0.05^2 + 1e-6).
   EXPECT_NEAR(j["tau_wall_frictional"].get<double>(),
               -ps * std::tan(M_PI / 6) * 0.05 / std::sqrt(0.0025 + 1e-6), 1e-9 * ps);
+}
+
+// Above the plastic onset the solids pressure is Eq. 17 plus the plastic packing pressure, as in
+// the two-fluid step, and the frictional model and the wall normal stress see the sum.
+TEST(Cli, ClosuresAddThePlasticPressureAboveItsOnset) {
+  const CliRun r = drumcal("closures " + scene("case06.toml") + " --alpha 0.605 --theta 1e-4 --i2d 1 --wall-slip 0.05");
+  ASSERT_EQ(r.status, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  const auto& pr = j["parameters"];
+  const double P = pr["plastic_pressure_pa"].get<double>(), a_pl = pr["plastic_onset"].get<double>();
+  const double n = pr["plastic_exponent"].get<double>(), a_max = pr["alpha_max"].get<double>();
+  ASSERT_LT(a_pl, 0.605);
+  ASSERT_GT(P, 0.0);
+  const double x = (0.605 - a_pl) / (a_max - a_pl);
+  const double p_pl = P * std::pow(x / (1.0 - x), n);  // ktgf.hpp: P_pl (x / (1 - x))^n
+  EXPECT_NEAR(j["p_plastic"].get<double>(), p_pl, 1e-9 * p_pl);
+  const double p_kc = j["p_s_kinetic_collisional"].get<double>();
+  EXPECT_GT(p_kc, 0.0);
+  EXPECT_NEAR(j["p_s"].get<double>(), p_kc + p_pl, 1e-12 * (p_kc + p_pl));
+  // The proposed model above alpha_split: mu_fr = k_hi p_s with the whole p_s.
+  const double mu_fr = std::min(pr["k_hi"].get<double>() * (p_kc + p_pl), pr["mu_fr_max_pas"].get<double>());
+  EXPECT_NEAR(j["mu_fr"].get<double>(), mu_fr, 1e-9 * mu_fr);
+  EXPECT_NEAR(j["wall_normal_stress"].get<double>(), p_kc + p_pl, 1e-9 * (p_kc + p_pl));
 }
 
 TEST(Cli, ClosuresPrintsTheMuIValues) {
