@@ -26,9 +26,9 @@ double solids_volume(const DrumMesh& mesh, const Eigen::VectorXd& x) {
 
 std::vector<CellClosures> Residual::closures(const Eigen::VectorXd& x) const {
   const Scene& s = d_.scene();
-  const auto& P = s.particles;
+  const auto& particles = s.particles;
   const auto& reg = s.numerics.regularisation;
-  const double rho = P.density_kgm3, dp = P.diameter_m, e = P.restitution, amax = P.alpha_max;
+  const double rho = particles.density_kgm3, dp = particles.diameter_m, e = particles.restitution, amax = particles.alpha_max;
   const int n = d_.num_cells();
   std::vector<CellClosures> out(n);
   for (int c = 0; c < n; ++c) {
