@@ -126,8 +126,9 @@ TEST(CoupledStep, JacobianMatchesCentralDifferencesEntryByEntry) {
     EXPECT_LT(rel_be, 1e-6) << c.name;
     EXPECT_LT(small_be, 1e-8) << c.name;
     // (the three-step stencil of the momentum-interpolation flux covers all 49 cells of this grid)
-    if (c.scene.numerics.regularisation.coupled_rhie_chow == 0)
+    if (c.scene.numerics.regularisation.coupled_rhie_chow == 0) {
       EXPECT_LT(colours, kVars * d.num_cells()) << "the colouring saves nothing";
+    }
   }
 }
 
