@@ -18,6 +18,8 @@
 #include <string>
 #include <vector>
 
+#include "support/cli_run.hpp"
+
 namespace fs = std::filesystem;
 
 namespace {
@@ -27,22 +29,8 @@ const std::string kShort =
     "\"numerics.cell_size_m=0.01\", \"numerics.end_time_s=0.05\", \"numerics.average_revolutions=0.01\", "
     "\"outputs.png=false\"";
 
-struct Outcome {
-  int status = -1;
-  std::string out;
-};
-
-Outcome run_in(const fs::path& dir, const std::string& args) {
-  const std::string cmd = "cd \"" + dir.string() + "\" && " + DRUMCAL_BINARY + " " + args + " 2>&1";
-  Outcome o;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  char buf[4096];
-  size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) o.out.append(buf, n);
-  const int rc = ::pclose(p);
-  o.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-  return o;
-}
+using Outcome = test_support::DirRun;
+using test_support::run_in;
 
 std::vector<std::vector<std::string>> read_csv(const fs::path& f) {
   std::vector<std::vector<std::string>> rows;

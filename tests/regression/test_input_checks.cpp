@@ -32,7 +32,7 @@ namespace {
 
 const std::string kRoot = DRUMCAL_SOURCE_ROOT;
 std::string data(const std::string& f) { return kRoot + "/tests/data/" + f; }
-using drumcal_test::details_of;
+using test_support::details_of;
 
 std::string q(const fs::path& p) { return "\"" + p.string() + "\""; }
 

@@ -19,6 +19,7 @@
 #include <toml++/toml.h>
 
 #include "common/sha256.hpp"
+#include "support/cli_run.hpp"
 #include "support/targets_details.hpp"
 #include "synthetic_tracer.hpp"
 
@@ -29,24 +30,10 @@ namespace {
 const double kPi = std::acos(-1.0);
 const double kOmega20 = 20.0 * 2.0 * kPi / 60.0;
 
-struct Outcome {
-  int status = -1;
-  std::string out;
-};
+using Outcome = test_support::DirRun;
+using test_support::run_in;
 
-Outcome run_in(const fs::path& dir, const std::string& args) {
-  const std::string cmd = "cd \"" + dir.string() + "\" && " + DRUMCAL_BINARY + " " + args + " 2>&1";
-  Outcome o;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  char buf[4096];
-  size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) o.out.append(buf, n);
-  const int rc = ::pclose(p);
-  o.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-  return o;
-}
-
-using drumcal_test::details_of;
+using test_support::details_of;
 
 nlohmann::json details_json(const fs::path& toml_path) {
   return nlohmann::json::parse(std::ifstream(details_of(toml_path)));
@@ -210,8 +197,9 @@ TEST_F(TargetsCli, AppendCommitsANewDetailsFileAndRemovesTheOldOne) {
   EXPECT_NE(a.out.find("earlier details file(s) of"), std::string::npos) << a.out;
   for (const auto& e : fs::directory_iterator(dir_ / "t")) {
     const std::string name = e.path().filename().string();
-    if (name.rfind("targets.details-", 0) == 0 && name != "targets.details-notes.json")
+    if (name.rfind("targets.details-", 0) == 0 && name != "targets.details-notes.json") {
       EXPECT_EQ(e.path(), second) << "a details file the targets file does not name: " << name;
+    }
   }
   const auto doc = details_json(toml);
   ASSERT_EQ(doc["speeds"].size(), 2u);

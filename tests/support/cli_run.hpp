@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -32,6 +33,25 @@ inline CliRun run_cli(const std::string& args, const std::filesystem::path& dir)
                           (dir / "stderr.txt").string() + "\"";
   const int rc = std::system(cmd.c_str());
   return {WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, slurp(dir / "stdout.txt"), slurp(dir / "stderr.txt")};
+}
+
+/// The exit status and the output (stdout and stderr together) of a run in a folder.
+struct DirRun {
+  int status = -1;  ///< exit status, -1 when the process did not exit normally
+  std::string out;
+};
+
+/// `drumcal ARGS` run in `dir`, so that relative paths in ARGS resolve there.
+inline DirRun run_in(const std::filesystem::path& dir, const std::string& args) {
+  const std::string cmd = "cd \"" + dir.string() + "\" && " + DRUMCAL_BINARY + " " + args + " 2>&1";
+  DirRun o;
+  FILE* p = ::popen(cmd.c_str(), "r");
+  char buf[4096];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) o.out.append(buf, n);
+  const int rc = ::pclose(p);
+  o.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  return o;
 }
 
 /// A fresh empty folder <tmp>/drumcal_<prefix>_<name>_<pid>.

@@ -8,7 +8,7 @@
 #include <filesystem>
 #include <string>
 
-namespace drumcal_test {
+namespace test_support {
 
 inline std::filesystem::path details_of(const std::filesystem::path& toml_path) {
   const toml::table t = toml::parse_file(toml_path.string());
@@ -17,4 +17,4 @@ inline std::filesystem::path details_of(const std::filesystem::path& toml_path) 
   return toml_path.parent_path() / name.value_or("missing");
 }
 
-}  // namespace drumcal_test
+}  // namespace test_support
