@@ -16,30 +16,20 @@
 #include <string>
 #include <thread>
 
+#include "support/mpi_scratch.hpp"
+
 namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
 
 const std::string kBinary = DRUMCAL_BINARY;
-const std::string kMpirun =
-    "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_rmaps_base_oversubscribe=1 "
-    "mpirun --oversubscribe --allow-run-as-root -np ";
+using test_support::kMpirun;
 
 // The scratch folder of this test process, removed when it exits.
-struct ScratchCleanup {
-  ~ScratchCleanup() {
-    std::error_code ec;
-    fs::remove_all(fs::temp_directory_path() / ("drumcal_mpi_" + std::to_string(::getpid())), ec);
-  }
-} scratch_cleanup;
+const test_support::ScratchRoot scratch_root("mpi");
 
-fs::path scratch(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("drumcal_mpi_" + std::to_string(::getpid())) / name;
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p;
-}
+fs::path scratch(const std::string& name) { return scratch_root.make(name); }
 
 // Ishigami with a failure region (so failed members also travel through the layer):
 // 200 Saltelli rows -> 1000 members.

@@ -23,6 +23,7 @@
 #include <thread>
 
 #include "common/output_folder.hpp"
+#include "support/mpi_scratch.hpp"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -30,23 +31,12 @@ using nlohmann::json;
 namespace {
 
 const std::string kBinary = DRUMCAL_BINARY;
-const std::string kMpirun =
-    "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_rmaps_base_oversubscribe=1 "
-    "mpirun --oversubscribe --allow-run-as-root -np ";
+using test_support::kMpirun;
 
-struct ScratchCleanup {
-  ~ScratchCleanup() {
-    std::error_code ec;
-    fs::remove_all(fs::temp_directory_path() / ("drumcal_mpilock_" + std::to_string(::getpid())), ec);
-  }
-} scratch_cleanup;
+// The scratch folder of this test process, removed when it exits.
+const test_support::ScratchRoot scratch_root("mpilock");
 
-fs::path scratch(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("drumcal_mpilock_" + std::to_string(::getpid())) / name;
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p;
-}
+fs::path scratch(const std::string& name) { return scratch_root.make(name); }
 
 // Ishigami, 200 Saltelli rows -> 1000 members, each costing `cost_ms` of busy time.
 fs::path write_study(const fs::path& dir, double cost_ms) {
