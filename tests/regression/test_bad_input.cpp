@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "common/atomic_file.hpp"
+#include "support/cli_run.hpp"
 
 namespace fs = std::filesystem;
 
@@ -28,10 +29,7 @@ namespace {
 const std::string kRoot = DRUMCAL_SOURCE_ROOT;
 std::string data(const std::string& f) { return kRoot + "/tests/data/" + f; }
 
-struct Outcome {
-  int status = -1;
-  std::string err;
-};
+using Outcome = test_support::ErrRun;
 
 /// A fresh scratch folder per test (removed at the end of the test).
 class BadInput : public ::testing::Test {
@@ -46,20 +44,7 @@ class BadInput : public ::testing::Test {
   void TearDown() override { fs::remove_all(dir_); }
 
   /// Runs `drumcal ARGS` in the scratch folder; stdout is dropped, stderr captured.
-  Outcome run(const std::string& args) const {
-    const fs::path err = dir_ / "stderr.txt";
-    const std::string cmd = "cd \"" + dir_.string() + "\" && " + DRUMCAL_BINARY + " " + args +
-                            " > /dev/null 2> \"" + err.string() + "\"";
-    const int rc = std::system(cmd.c_str());
-    Outcome o;
-    o.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-    std::ifstream in(err);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    o.err = ss.str();
-    fs::remove(err);
-    return o;
-  }
+  Outcome run(const std::string& args) const { return test_support::run_in_stderr(dir_, args); }
 
   /// Files below `d` (recursively); none when `d` does not exist.
   static std::vector<std::string> files_below(const fs::path& d) {

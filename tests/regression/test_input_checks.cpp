@@ -21,6 +21,7 @@
 #include "pept/lagrangian_eulerian.hpp"
 #include "pept/pept_targets.hpp"
 #include "scene/schema.hpp"
+#include "support/cli_run.hpp"
 #include "support/targets_details.hpp"
 #include "synthetic_tracer.hpp"
 
@@ -36,10 +37,7 @@ using test_support::details_of;
 
 std::string q(const fs::path& p) { return "\"" + p.string() + "\""; }
 
-struct Outcome {
-  int status = -1;
-  std::string err;
-};
+using Outcome = test_support::ErrRun;
 
 class InputChecks : public ::testing::Test {
  protected:
@@ -52,19 +50,7 @@ class InputChecks : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
 
-  Outcome run(const std::string& args) const {
-    const fs::path err = dir_ / "stderr.txt";
-    const std::string cmd = "cd " + q(dir_) + " && " + DRUMCAL_BINARY + " " + args + " > /dev/null 2> " + q(err);
-    const int rc = std::system(cmd.c_str());
-    Outcome o;
-    o.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-    std::ifstream in(err);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    o.err = ss.str();
-    fs::remove(err);
-    return o;
-  }
+  Outcome run(const std::string& args) const { return test_support::run_in_stderr(dir_, args); }
 
   /// Files below the scratch folder other than the ones the test wrote itself.
   std::vector<std::string> new_files(const std::vector<fs::path>& own) const {

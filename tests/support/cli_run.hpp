@@ -54,6 +54,26 @@ inline DirRun run_in(const std::filesystem::path& dir, const std::string& args) 
   return o;
 }
 
+/// The exit status and the standard error of a run whose standard output is dropped.
+struct ErrRun {
+  int status = -1;  ///< exit status, -1 when the process did not exit normally
+  std::string err;
+};
+
+/// `drumcal ARGS` run in `dir`; stdout is dropped, stderr captured (through dir/stderr.txt,
+/// removed afterwards).
+inline ErrRun run_in_stderr(const std::filesystem::path& dir, const std::string& args) {
+  const std::filesystem::path err = dir / "stderr.txt";
+  const std::string cmd = "cd \"" + dir.string() + "\" && " + DRUMCAL_BINARY + " " + args +
+                          " > /dev/null 2> \"" + err.string() + "\"";
+  const int rc = std::system(cmd.c_str());
+  ErrRun o;
+  o.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  o.err = slurp(err);
+  std::filesystem::remove(err);
+  return o;
+}
+
 /// A fresh empty folder <tmp>/drumcal_<prefix>_<name>_<pid>.
 inline std::filesystem::path temp_dir(const std::string& prefix, const std::string& name) {
   const std::filesystem::path d =
