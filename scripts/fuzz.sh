@@ -5,11 +5,18 @@
 # process, for machines with a core per target or runs where wall time is the budget). Seeds: the shipped experiments/ files and the bad-input files
 # of tests/data/. Crashes go to OUT/crashes/<target>/, logs to OUT/logs/, the grown corpus
 # to OUT/corpus/<target>/ (reused by the next run); dictionary fuzz/drumcal.dict (key names).
-# Prints a summary table; exit status 1 if any target found a crash.
+# Prints a summary table; exit status 1 if any target found a crash (or, BUDGET=cpu, did not spend its budget).
 #
 #   scripts/fuzz.sh [SECONDS_PER_TARGET] [TARGET...]     (default 60 s; all targets)
 #   env: BUILD_DIR (default build-fuzz-clang), OUT (default out/fuzz), JOBS (build, default 1),
-#        PARALLEL (0 or 1, default 0), NICE (niceness of the fuzzing processes, default 0)
+#        PARALLEL (0 or 1, default 0), NICE (niceness of the fuzzing processes, default 0),
+#        BUDGET (wall or cpu, default wall). BUDGET=cpu makes SECONDS_PER_TARGET the CPU time of
+#        each fuzzing process instead of its wall time: on a shared or oversubscribed machine a
+#        1 h wall run may get a few CPU minutes. The fuzzer then runs as one process (no -jobs
+#        child), a watcher reads its CPU time from /proc every 5 s and interrupts it (SIGINT,
+#        libFuzzer's exit status 72, final statistics printed) when the budget is spent; WALL_LIMIT
+#        (default 4 x SECONDS_PER_TARGET) bounds the wall time, and a run stopped by it reports
+#        "cpu budget not reached".
 #
 # Replay a finding: build-fuzz-clang/fuzz/fuzz_<target> out/fuzz/crashes/<target>/crash-...
 set -euo pipefail
@@ -23,10 +30,24 @@ out=${OUT:-$here/out/fuzz}
 jobs=${JOBS:-1}
 parallel=${PARALLEL:-0}
 niceness=${NICE:-0}
+budget=${BUDGET:-wall}
+case $budget in wall|cpu) ;; *) echo "fuzz.sh: BUDGET must be wall or cpu, got '$budget'" >&2; exit 2;; esac
 case $parallel in 0|1) ;; *) echo "fuzz.sh: PARALLEL must be 0 or 1, got '$parallel'" >&2; exit 2;; esac
 case $niceness in ''|*[!0-9]*) echo "fuzz.sh: NICE must be a whole number 0-19, got '$niceness'" >&2; exit 2;; esac
 # libFuzzer reads -max_total_time=0 as "no limit", so 0 is refused.
 case $secs in ''|*[!0-9]*|0) echo "fuzz.sh: SECONDS_PER_TARGET must be a whole number >= 1, got '$secs'" >&2; exit 2;; esac
+wall_limit=${WALL_LIMIT:-$((4 * secs))}
+case $wall_limit in ''|*[!0-9]*|0) echo "fuzz.sh: WALL_LIMIT must be a whole number >= 1, got '$wall_limit'" >&2; exit 2;; esac
+clk_tck=$(getconf CLK_TCK)
+
+# CPU seconds (user + system) of process $1, 0 once it has gone.
+cpu_seconds() {
+  local f
+  f=$(cat "/proc/$1/stat" 2>/dev/null) || { echo 0; return; }
+  f=${f##*) }   # fields after the command name, which may hold spaces
+  set -- $f     # $12 and $13 are utime and stime (fields 14 and 15 of proc(5))
+  echo $(( (${12} + ${13}) / clk_tck ))
+}
 
 cmake -S "$here" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_CXX_COMPILER=/usr/bin/clang++ -DDRUMCAL_FUZZ=ON -DDRUMCAL_BUILD_TESTS=OFF >/dev/null
@@ -57,13 +78,33 @@ fuzz_one() {
   rm -rf "$work" && mkdir -p "$work"
   echo "fuzz.sh: fuzz_$t for ${secs} s (log $log)" >&2
   set +e
-  # -jobs=1: one fuzzing process (the machine is shared; libFuzzer then runs it as a child that
-  # logs to fuzz-0.log in its working folder). -max_len 8192 covers the largest seed; a case
-  # slower than 10 s or above 2 GB counts as a finding. Exit status non-zero on a finding.
-  (cd "$work" && nice -n "$niceness" "$build/fuzz/fuzz_$t" -max_total_time="$secs" -jobs=1 -workers=1 -max_len=8192 \
-     -timeout=10 -rss_limit_mb=2048 -artifact_prefix="$crashes/" -print_final_stats=1 \
-     -dict="$here/fuzz/drumcal.dict" "$corpus" "$seeds") >"$log.driver" 2>&1
-  rc=$?
+  # -max_len 8192 covers the largest seed; a case slower than 10 s or above 2 GB counts as a
+  # finding. Exit status non-zero on a finding.
+  local common=(-max_len=8192 -timeout=10 -rss_limit_mb=2048 -artifact_prefix="$crashes/"
+                -print_final_stats=1 -dict="$here/fuzz/drumcal.dict" "$corpus" "$seeds")
+  local cpu=? stop=""
+  if [ "$budget" = wall ]; then
+    # -jobs=1: one fuzzing process (the machine is shared; libFuzzer then runs it as a child that
+    # logs to fuzz-0.log in its working folder).
+    (cd "$work" && nice -n "$niceness" "$build/fuzz/fuzz_$t" -max_total_time="$secs" -jobs=1 -workers=1 \
+       "${common[@]}") >"$log.driver" 2>&1
+    rc=$?
+  else
+    (cd "$work" && exec nice -n "$niceness" "$build/fuzz/fuzz_$t" -max_total_time="$wall_limit" \
+       "${common[@]}") >"$log.driver" 2>&1 &
+    local pid=$!
+    stop="wall limit ${wall_limit} s: cpu budget not reached"
+    while kill -0 "$pid" 2>/dev/null; do
+      cpu=$(cpu_seconds "$pid")
+      if [ "$cpu" -ge "$secs" ]; then stop="cpu budget spent"; kill -INT "$pid"; break; fi
+      sleep 5
+    done
+    wait "$pid"
+    rc=$?
+    # 72 is libFuzzer's status for an interrupt; it is the normal end when the watcher sent it.
+    [ "$stop" = "cpu budget spent" ] && [ "$rc" -eq 72 ] && rc=0
+    [ "$rc" -ne 0 ] && [ "$stop" != "cpu budget spent" ] && stop="ended by the fuzzer"
+  fi
   set -e
   rm -rf "$seeds"
   cat "$log.driver" "$work"/fuzz-*.log >"$log" 2>/dev/null || true
@@ -73,8 +114,15 @@ fuzz_one() {
   n_crash=$(find "$crashes" -type f | wc -l)
   found=0
   [ "$rc" -ne 0 ] || [ "$n_crash" -gt 0 ] && found=1
-  printf '%-12s %6s s  %10s execs  cov %6s  corpus %5s  exit %3s  findings %s' \
-    "$t" "$secs" "${execs:-?}" "${cov:-?}" "$(ls "$corpus" | wc -l)" "$rc" "$n_crash" >"$out/logs/$t.summary"
+  if [ "$budget" = wall ]; then
+    printf '%-12s %6s s  %10s execs  cov %6s  corpus %5s  exit %3s  findings %s' \
+      "$t" "$secs" "${execs:-?}" "${cov:-?}" "$(ls "$corpus" | wc -l)" "$rc" "$n_crash" >"$out/logs/$t.summary"
+  else
+    printf '%-12s cpu %6s s of %6s s  %10s execs  cov %6s  corpus %5s  exit %3s  findings %s  (%s)' \
+      "$t" "$cpu" "$secs" "${execs:-?}" "${cov:-?}" "$(ls "$corpus" | wc -l)" "$rc" "$n_crash" "$stop" \
+      >"$out/logs/$t.summary"
+    [ "$stop" = "cpu budget spent" ] || found=1
+  fi
   echo "$found" >"$out/logs/$t.found"
 }
 for t in "${targets[@]}"; do
