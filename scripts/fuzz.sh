@@ -16,7 +16,10 @@
 #        child), a watcher reads its CPU time from /proc every 5 s and interrupts it (SIGINT,
 #        libFuzzer's exit status 72, final statistics printed) when the budget is spent; WALL_LIMIT
 #        (default 4 x SECONDS_PER_TARGET) bounds the wall time, and a run stopped by it reports
-#        "cpu budget not reached".
+#        "cpu budget not reached". TIMEOUT: seconds one input may take before it counts as a
+#        finding (default 10; 120 with BUDGET=cpu, because libFuzzer times inputs on the wall
+#        clock and a low-priority process on a loaded machine can wait seconds for a core: an
+#        input that replays in 0.3 s was once reported at 10 s).
 #
 # Replay a finding: build-fuzz-clang/fuzz/fuzz_<target> out/fuzz/crashes/<target>/crash-...
 set -euo pipefail
@@ -37,6 +40,8 @@ case $niceness in ''|*[!0-9]*) echo "fuzz.sh: NICE must be a whole number 0-19, 
 # libFuzzer reads -max_total_time=0 as "no limit", so 0 is refused.
 case $secs in ''|*[!0-9]*|0) echo "fuzz.sh: SECONDS_PER_TARGET must be a whole number >= 1, got '$secs'" >&2; exit 2;; esac
 wall_limit=${WALL_LIMIT:-$((4 * secs))}
+if [ "$budget" = cpu ]; then timeout_s=${TIMEOUT:-120}; else timeout_s=${TIMEOUT:-10}; fi
+case $timeout_s in ''|*[!0-9]*|0) echo "fuzz.sh: TIMEOUT must be a whole number >= 1, got '$timeout_s'" >&2; exit 2;; esac
 case $wall_limit in ''|*[!0-9]*|0) echo "fuzz.sh: WALL_LIMIT must be a whole number >= 1, got '$wall_limit'" >&2; exit 2;; esac
 clk_tck=$(getconf CLK_TCK)
 
@@ -78,9 +83,9 @@ fuzz_one() {
   rm -rf "$work" && mkdir -p "$work"
   echo "fuzz.sh: fuzz_$t for ${secs} s (log $log)" >&2
   set +e
-  # -max_len 8192 covers the largest seed; a case slower than 10 s or above 2 GB counts as a
+  # -max_len 8192 covers the largest seed; a case slower than TIMEOUT or above 2 GB counts as a
   # finding. Exit status non-zero on a finding.
-  local common=(-max_len=8192 -timeout=10 -rss_limit_mb=2048 -artifact_prefix="$crashes/"
+  local common=(-max_len=8192 -timeout="$timeout_s" -rss_limit_mb=2048 -artifact_prefix="$crashes/"
                 -print_final_stats=1 -dict="$here/fuzz/drumcal.dict" "$corpus" "$seeds")
   local cpu=? stop=""
   if [ "$budget" = wall ]; then
