@@ -25,6 +25,8 @@ Discretisation::Discretisation(const Scene& scene, DrumMesh mesh, Discretisation
   const int n = mesh_.num_cells();
   if (!opt_.momentum_sink.empty() && static_cast<int>(opt_.momentum_sink.size()) != n)
     throw std::invalid_argument("coupled::Discretisation: momentum_sink needs one value per cell");
+  if (!(opt_.wall_homotopy >= 0.0 && opt_.wall_homotopy <= 1.0))
+    throw std::invalid_argument("coupled::Discretisation: wall_homotopy must be in [0, 1]");
   friction_ = make_frictional_viscosity(scene_.models.friction.model,
                                         {scene_.particles.alpha_max, scene_.models.friction, scene_.numerics.regularisation});
   wall_ = make_wall_model(scene_.wall.solids, {scene_.particles.alpha_max, scene_.particles.density_kgm3, scene_.wall,

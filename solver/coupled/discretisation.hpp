@@ -32,6 +32,11 @@ struct DiscretisationOptions {
   bool inertia = true;                      ///< solids momentum convection and acceleration
   /// Brinkman sink -beta u_s per cell [kg m-3 s-1] (an immersed body at rest); empty = none.
   std::vector<double> momentum_sink;
+  /// Wall homotopy s in [0, 1]: the wall face's force is (1 - s) x the no-slip wall's + s x the
+  /// scene's wall's. 1 (default) is the scene's wall; 0 is the no-slip wall. A continuation
+  /// device (coupled::continue_in_parameter walks s from 0 to 1 from a no-slip steady state);
+  /// F at s = 1 is the scene's F, so the state it ends on is the scene's steady state.
+  double wall_homotopy = 1.0;
 };
 
 /// One interior neighbour in a cell's least-squares gradient: grad phi_P = sum_k w_k (phi_k - phi_P).

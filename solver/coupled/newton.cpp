@@ -157,4 +157,57 @@ MarchReport march_to_steady(const Residual& R, Eigen::VectorXd& x, const MarchOp
   return rep;
 }
 
+ContinuationReport continue_in_parameter(const std::function<NewtonReport(double, Eigen::VectorXd&)>& solve,
+                                         Eigen::VectorXd& x, const ContinuationOptions& opt) {
+  ContinuationReport rep;
+  auto account = [&](const NewtonReport& n) {
+    rep.newton_iterations += n.iterations;
+    rep.jacobian_s += n.jacobian_s;
+    rep.factorisation_s += n.factorisation_s;
+  };
+  double s = opt.s0;
+  {
+    const NewtonReport n = solve(s, x);
+    account(n);
+    if (!n.converged) {
+      rep.reason = "no steady state at the start s = " + std::to_string(s) + " (" + n.reason + ")";
+      return rep;
+    }
+    rep.s.push_back(s);
+    rep.iterations.push_back(n.iterations);
+  }
+  const double dir = opt.s1 >= opt.s0 ? 1.0 : -1.0;
+  double ds = opt.ds0, ds_prev = 0.0;
+  Eigen::VectorXd x_prev = x;
+  while (dir * (opt.s1 - s) > 0.0) {
+    if (static_cast<int>(rep.s.size()) > opt.max_steps) {
+      rep.reason = "s1 not reached in " + std::to_string(opt.max_steps) + " steps (s = " + std::to_string(s) + ")";
+      return rep;
+    }
+    const double step = std::min(ds, dir * (opt.s1 - s));
+    Eigen::VectorXd xs = x;
+    if (ds_prev > 0.0) xs += (x - x_prev) * (step / ds_prev);
+    const NewtonReport n = solve(s + dir * step, xs);
+    account(n);
+    if (!n.converged) {
+      ++rep.failed_steps;
+      ds = 0.5 * step;
+      if (ds < opt.ds_min) {
+        rep.reason = "step below ds_min after s = " + std::to_string(s) + " (" + n.reason + ")";
+        return rep;
+      }
+      continue;
+    }
+    x_prev = x;
+    x = xs;
+    s += dir * step;
+    ds_prev = step;
+    rep.s.push_back(s);
+    rep.iterations.push_back(n.iterations);
+    if (n.iterations <= opt.easy_iterations) ds = std::min(opt.ds_max, step * opt.grow);
+  }
+  rep.converged = true;
+  return rep;
+}
+
 }  // namespace drumcal::coupled

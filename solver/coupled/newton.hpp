@@ -10,6 +10,7 @@
 /// 1985), each step solves (V / dtau + J) dx = -F with V the accumulation weights of a backward
 /// Euler step (A_c on continuity, rho_s alpha_max A_c on momentum, 0 on the volume row), and
 /// dtau_{k+1} = dtau_k ||F_k|| / ||F_{k+1}|| (capped at ptc_dtau_max; dtau -> inf is Newton).
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -74,5 +75,28 @@ struct MarchReport {
 };
 
 MarchReport march_to_steady(const Residual& residual, Eigen::VectorXd& x, const MarchOptions& opt);
+
+/// Natural-parameter continuation of a steady state in a scalar s from s0 to s1: each step solves
+/// F(x; s) = 0 by steady Newton from the secant predictor x_k + (x_k - x_{k-1}) ds / ds_prev;
+/// ds grows by `grow` after a step of at most easy_iterations and halves after a failed one.
+/// `solve(s, x)` runs Newton on the residual at s from x in place. It stops at s1 or when
+/// ds < ds_min (a fold or a basin limit of the branch: the report keeps the last s reached).
+struct ContinuationOptions {
+  double s0 = 0.0, s1 = 1.0;
+  double ds0 = 0.05, ds_min = 1e-4, ds_max = 0.25;
+  double grow = 1.5;
+  int easy_iterations = 6;
+  int max_steps = 200;
+};
+struct ContinuationReport {
+  bool converged = false;         ///< reached s1
+  std::vector<double> s;          ///< every accepted parameter value, s0 included
+  std::vector<int> iterations;    ///< Newton iterations of every accepted step
+  int failed_steps = 0, newton_iterations = 0;
+  double jacobian_s = 0, factorisation_s = 0;
+  std::string reason;
+};
+ContinuationReport continue_in_parameter(const std::function<NewtonReport(double s, Eigen::VectorXd& x)>& solve,
+                                         Eigen::VectorXd& x, const ContinuationOptions& opt);
 
 }  // namespace drumcal::coupled

@@ -154,21 +154,26 @@ void Residual::evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& F, const Back
     const Eigen::Vector2d uP = velocity(x, P), uw = d_.wall_velocity(fc.centre);
     const Eigen::Vector2d r = fc.centre - m.centroid(P);
     Eigen::Vector2d force = -k[P].p_s * L * nrm;
-    if (d_.wall_kind() == WallKind::NoSlip) {
+    // Share of the scene's wall in the face force (DiscretisationOptions::wall_homotopy); the
+    // rest is the no-slip wall's.
+    const double hom = d_.wall_kind() == WallKind::NoSlip ? 0.0 : d_.options().wall_homotopy;
+    if (hom < 1.0) {
       Eigen::Matrix2d G = k[P].grad_u;
       G += ((uw - uP) / fc.dist - G * nrm) * nrm.transpose();
-      force += solids_stress(G, aP * k[P].mu, aP * k[P].lambda) * nrm * L;
-    } else {
+      force += (1.0 - hom) * (solids_stress(G, aP * k[P].mu, aP * k[P].lambda) * nrm * L);
+    }
+    if (hom > 0.0) {
       const Eigen::Matrix2d tau = solids_stress(k[P].grad_u, aP * k[P].mu, aP * k[P].lambda);
-      force += nrm.dot(tau * nrm) * L * nrm;
+      Eigen::Vector2d wall_force = nrm.dot(tau * nrm) * L * nrm;
       if (d_.wall_kind() == WallKind::JohnsonJackson) {
         // numerics.wall_slip_extrapolation: the slip at the face (cell value + gradient . r) or at the cell centre
         const Eigen::Vector2d u_wall_side = s.numerics.wall_slip_extrapolation ? Eigen::Vector2d(uP + k[P].grad_u * r) : uP;
         const double slip = (u_wall_side - uw).dot(t);
         const double n_f = d_.wall_normal_stress() == WallNormalStress::FrictionalPressure ? k[P].p_fr : k[P].p_kin;
         const WallResponse wr = d_.wall().evaluate({aP, k[P].g0, k[P].theta, slip, n_f});
-        force += wr.tau * L * t;
+        wall_force += wr.tau * L * t;
       }
+      force += hom * wall_force;
     }
     add_force(P, force);
   }

@@ -77,24 +77,6 @@ double polyline_length(const std::vector<Eigen::Vector2d>& p) {
   return L;
 }
 
-/// Resample a polyline at n points equally spaced in arc length.
-std::vector<Eigen::Vector2d> resample_arclength(const std::vector<Eigen::Vector2d>& p, int n) {
-  std::vector<double> s(p.size(), 0.0);
-  for (size_t i = 1; i < p.size(); ++i) s[i] = s[i - 1] + (p[i] - p[i - 1]).norm();
-  const double L = s.back();
-  std::vector<Eigen::Vector2d> out;
-  out.reserve(n);
-  size_t k = 0;
-  for (int i = 0; i < n; ++i) {
-    const double si = L * i / (n - 1);
-    while (k + 2 < p.size() && s[k + 1] < si) ++k;
-    const double ds = s[k + 1] - s[k];
-    const double w = ds > 0 ? std::clamp((si - s[k]) / ds, 0.0, 1.0) : 0.0;
-    out.push_back((1 - w) * p[k] + w * p[k + 1]);
-  }
-  return out;
-}
-
 }  // namespace
 
 void profile_axes(double omega, double a, Eigen::Vector2d& e, Eigen::Vector2d& t) {
@@ -303,34 +285,53 @@ SurfaceFit fit_surface(const LatticeField& alpha, double level, double omega, do
                  fmt(opt.min_chord_over_R) + " R: no free surface across the drum";
     return fit;
   }
-  const double h = alpha.h;
-  const int n = std::max(201, static_cast<int>(std::ceil(best_len / (0.25 * h))) + 1);
-  const auto pts = resample_arclength(iso, n);
+  // The fitted part: the iso-line clipped to the middle fit_fraction of the chord, each piece
+  // weighted by its length. Its first and second moments are integrated exactly along the
+  // clipped segments, so the line (and the angle) is a continuous, piecewise-smooth function of
+  // the field: a sampled polyline would jump whenever a sample crossed the window's ends.
   const Eigen::Vector2d tc = chord / fit.chord_length_m;
   const double lo = 0.5 * (1.0 - spec.fit_fraction), hi = 0.5 * (1.0 + spec.fit_fraction);
-  Eigen::Vector2d mean(0, 0);
-  for (const auto& p : pts) {
-    const double u = (p - fit.chord_first).dot(tc) / fit.chord_length_m;
-    if (u >= lo && u <= hi) fit.fitted_points.push_back(p);
+  auto chord_coordinate = [&](const Eigen::Vector2d& p) { return (p - fit.chord_first).dot(tc) / fit.chord_length_m; };
+  double length = 0;
+  Eigen::Vector2d first_moment(0, 0);
+  Eigen::Matrix2d second_moment = Eigen::Matrix2d::Zero();
+  for (size_t i = 1; i < iso.size(); ++i) {
+    const Eigen::Vector2d a = iso[i - 1], b = iso[i];
+    const double ua = chord_coordinate(a), ub = chord_coordinate(b);
+    // Parameter interval [t0, t1] of a + t (b - a) with lo <= u <= hi.
+    double t0 = 0, t1 = 1;
+    if (ub != ua) {
+      const double tl = (lo - ua) / (ub - ua), th = (hi - ua) / (ub - ua);
+      t0 = std::max(0.0, std::min(tl, th));
+      t1 = std::min(1.0, std::max(tl, th));
+    } else if (ua < lo || ua > hi) {
+      continue;
+    }
+    if (t1 <= t0) continue;
+    const Eigen::Vector2d A = a + t0 * (b - a), B = a + t1 * (b - a);
+    const double l = (B - A).norm();
+    if (l <= 0) continue;
+    length += l;
+    first_moment += 0.5 * l * (A + B);
+    second_moment += l * ((A * A.transpose() + B * B.transpose()) / 3.0 + (A * B.transpose() + B * A.transpose()) / 6.0);
+    if (fit.fitted_points.empty() || (fit.fitted_points.back() - A).norm() > 0) fit.fitted_points.push_back(A);
+    fit.fitted_points.push_back(B);
   }
-  if (fit.fitted_points.size() < 3) {
+  if (!(length > 0) || fit.fitted_points.size() < 3) {
     fit.reason = "fewer than 3 iso-line points in the middle " + fmt(spec.fit_fraction) +
                  " of the chord (the iso-line folds back)";
     return fit;
   }
-  for (const auto& p : fit.fitted_points) mean += p;
-  mean /= static_cast<double>(fit.fitted_points.size());
+  const Eigen::Vector2d mean = first_moment / length;
   // Orthogonal (total) least squares: the line through the centroid along the principal axis
-  // of the scatter matrix (Pearson 1901).
-  Eigen::Matrix2d C = Eigen::Matrix2d::Zero();
-  for (const auto& p : fit.fitted_points) C += (p - mean) * (p - mean).transpose();
+  // of the (length-weighted) scatter matrix (Pearson 1901).
+  const Eigen::Matrix2d C = second_moment - length * mean * mean.transpose();
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(C);
   Eigen::Vector2d d = es.eigenvectors().col(1);  // largest eigenvalue (sorted ascending)
   if (d.x() < 0) d = -d;
   fit.line_point = mean;
   fit.line_direction = d.normalized();
-  fit.rms_residual_m = std::sqrt(std::max(0.0, es.eigenvalues()(0)) /
-                                 static_cast<double>(fit.fitted_points.size()));
+  fit.rms_residual_m = std::sqrt(std::max(0.0, es.eigenvalues()(0)) / length);
   fit.angle_deg = std::atan2(s * fit.line_direction.y(), fit.line_direction.x()) * kRadToDeg;
   fit.ok = true;
   return fit;

@@ -20,8 +20,10 @@
 ///    Its two end points define the chord.
 ///  - Dynamic angle of repose: orthogonal (total) least-squares line through the part of the
 ///    iso-line whose projection on the chord lies in the middle fit_fraction (0.6) of the chord.
-///    The iso-line is resampled at uniform arc length first, so every part of the line weighs by
-///    its length, not by how many contour vertices the lattice happened to put on it.
+///    The iso-line is clipped to that window and its moments are integrated exactly along the
+///    clipped segments, so every part of the line weighs by its length (not by how many contour
+///    vertices the lattice happened to put on it) and the angle is a continuous function of the
+///    field (no sample enters or leaves the window).
 ///    Angle in degrees from the horizontal, positive when the line rises toward the rising wall.
 ///  - Velocity profile: the line from the centre to the wall at profile_angle a (30 deg) from the
 ///    downward vertical toward the rising wall, direction e = (s sin a, -cos a) with s = sign(omega).
@@ -74,10 +76,10 @@ struct SurfaceFit {
   Eigen::Vector2d chord_first{0, 0};     ///< iso-line end nearer the falling wall [m]
   Eigen::Vector2d chord_last{0, 0};      ///< iso-line end nearer the rising wall [m]
   double chord_length_m = 0.0;
-  std::vector<Eigen::Vector2d> fitted_points;  ///< the (arc-length resampled) points fitted [m]
-  Eigen::Vector2d line_point{0, 0};      ///< centroid of the fitted points [m]
+  std::vector<Eigen::Vector2d> fitted_points;  ///< vertices of the clipped iso-line that is fitted [m]
+  Eigen::Vector2d line_point{0, 0};      ///< length-weighted centroid of the fitted line [m]
   Eigen::Vector2d line_direction{1, 0};  ///< unit direction of the fitted line, x component >= 0
-  double rms_residual_m = 0.0;           ///< rms orthogonal distance of the fitted points to the line
+  double rms_residual_m = 0.0;           ///< rms (length-weighted) orthogonal distance of the fitted line to the line
 };
 
 struct ProfilePoint {

@@ -2,13 +2,16 @@
 // (case 06 at 20 rpm) with the algebraic Theta and no gas, from the flat lithostatic bed turning
 // with the drum, by backward-Euler time marching with Newton per step and steady Newton at the
 // end (coupled::march_to_steady). Prints the counts, the residual history and the angle of
-// repose of the bed diagnostics. DRUMCAL_COUPLED_H=0.005 repeats the runs at 5 mm.
+// repose of the bed diagnostics. DRUMCAL_COUPLED_H=0.005 repeats the runs at 5 mm;
+// DRUMCAL_COUPLED_SETS adds scene overrides; DRUMCAL_COUPLED_DUMP=FILE writes the continuation's
+// last state as CSV.
 #include <gtest/gtest.h>
 
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <functional>
 
 #include "core/two_fluid_solver.hpp"
 #include "coupled/newton.hpp"
@@ -33,15 +36,26 @@ double cell_size() {
 
 /// Case 06 at 20 rpm with the algebraic Theta and the smooth forms the coupled residual needs
 /// (the k blend over 0.01 and the smooth dilute cut of the algebraic Theta), plus `sets`.
-PartFilledRun run_part_filled(std::vector<std::string> sets) {
-  const double h = cell_size();
-  sets.insert(sets.begin(), {"models.granular_temperature.model=algebraic", "numerics.cell_size_m=" + std::to_string(h),
-                             "models.friction.blend_width=0.01", "numerics.regularisation.theta_dilute_blend=1",
-                             "numerics.initial_bed=lithostatic"});
-  const Scene scene = load_scene(std::string(DRUMCAL_SOURCE_ROOT) + "/experiments/study/case06.toml", sets);
+/// DRUMCAL_COUPLED_SETS="key=value;key=value" adds scene overrides to every run (exploration).
+Scene part_filled_scene(std::vector<std::string> sets) {
+  if (const char* env = std::getenv("DRUMCAL_COUPLED_SETS")) {
+    std::string all(env);
+    for (size_t a = 0; a < all.size();) {
+      const size_t b = std::min(all.find(';', a), all.size());
+      if (b > a) sets.push_back(all.substr(a, b - a));
+      a = b + 1;
+    }
+  }
+  sets.insert(sets.begin(), {"models.granular_temperature.model=algebraic",
+                             "numerics.cell_size_m=" + std::to_string(cell_size()), "models.friction.blend_width=0.01",
+                             "numerics.regularisation.theta_dilute_blend=1", "numerics.initial_bed=lithostatic"});
+  return load_scene(std::string(DRUMCAL_SOURCE_ROOT) + "/experiments/study/case06.toml", sets);
+}
+
+/// The flat lithostatic bed turning rigidly with the drum.
+Eigen::VectorXd lithostatic_start(const Scene& scene, const Discretisation& d) {
   TwoFluidSolver bed(scene);
   bed.initialise_lithostatic_bed();
-  const Discretisation d(scene, bed.mesh());
   Eigen::VectorXd x = Eigen::VectorXd::Zero(kVars * d.num_cells());
   for (int c = 0; c < d.num_cells(); ++c) {
     const Eigen::Vector2d u = d.wall_velocity(d.mesh().centroid(c));
@@ -49,21 +63,35 @@ PartFilledRun run_part_filled(std::vector<std::string> sets) {
     x[kVars * c + 1] = u.x();
     x[kVars * c + 2] = u.y();
   }
-  const Residual R(d, solids_volume(d.mesh(), x));
-  PartFilledRun out;
-  const auto t0 = std::chrono::steady_clock::now();
-  out.rep = march_to_steady(R, x, MarchOptions{});
-  out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  const int n = d.num_cells();
+  return x;
+}
+
+/// The angle of repose of state x (NAN and the reason when the diagnostics find none).
+double angle_of(const Scene& scene, const DrumMesh& mesh, const Eigen::VectorXd& x, std::string* reason = nullptr) {
+  const int n = mesh.num_cells();
   Eigen::VectorXd a(n), ux(n), uy(n);
   for (int c = 0; c < n; ++c) {
     a[c] = x[kVars * c];
     ux[c] = x[kVars * c + 1];
     uy[c] = x[kVars * c + 2];
   }
-  const BedDiagnostics bd = compute_bed_diagnostics(d.mesh(), a, ux, uy, scene.operation.omega(), scene.diagnostics);
-  if (bd.surface.ok) out.angle_deg = bd.surface.angle_deg;
-  out.diag_reason = bd.surface.reason;
+  const BedDiagnostics bd = compute_bed_diagnostics(mesh, a, ux, uy, scene.operation.omega(), scene.diagnostics);
+  if (reason) *reason = bd.surface.reason;
+  return bd.surface.ok ? bd.surface.angle_deg : NAN;
+}
+
+PartFilledRun run_part_filled(std::vector<std::string> sets) {
+  const double h = cell_size();
+  const Scene scene = part_filled_scene(std::move(sets));
+  const Discretisation d(scene, DrumMesh::build(scene.drum.radius(), scene.numerics.cell_size_m));
+  Eigen::VectorXd x = lithostatic_start(scene, d);
+  const Residual R(d, solids_volume(d.mesh(), x));
+  PartFilledRun out;
+  const auto t0 = std::chrono::steady_clock::now();
+  out.rep = march_to_steady(R, x, MarchOptions{});
+  out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const int n = d.num_cells();
+  out.angle_deg = angle_of(scene, d.mesh(), x, &out.diag_reason);
   std::printf("[coupled part-filled] h = %g m, %d cells: %s; %d steps (%d rejected, %d Newton iterations) to t = %.3f s, "
               "then %d steady Newton iterations; %.1f s (Jacobians %.1f s, LU %.1f s); angle %.2f deg %s\n",
               h, n, out.rep.converged ? "converged" : out.rep.reason.c_str(), out.rep.steps, out.rep.rejected_steps,
@@ -92,4 +120,137 @@ TEST(CoupledPartFilled, CollisionalJohnsonJacksonWallReachesASteadyState) {
   const PartFilledRun r = run_part_filled({"wall.frictional=false"});
   ASSERT_TRUE(r.rep.converged) << r.rep.reason;
   EXPECT_LE(r.rep.steady.residual_history.back(), 1e-8);
+}
+
+namespace {
+
+/// Case 06 (both wall parts) by continuation from the no-slip steady state: march_to_steady with
+/// the wall homotopy s = 0 (DiscretisationOptions::wall_homotopy: the no-slip wall), then
+/// continue_in_parameter in s up to 1 (case 06's wall). Computed once per process.
+struct ContinuedCase {
+  Scene scene;
+  DrumMesh mesh;
+  Eigen::VectorXd x;
+  double volume = 0;
+  MarchReport march;
+  ContinuationReport continuation;
+  double march_s = 0, continuation_s = 0;
+};
+
+NewtonReport steady_newton(const Scene& scene, const DrumMesh& mesh, double volume, double wall_share,
+                           Eigen::VectorXd& x) {
+  DiscretisationOptions o;
+  o.wall_homotopy = wall_share;
+  const Discretisation d(scene, mesh, o);
+  NewtonOptions n;
+  n.tol = 1e-8;
+  n.max_iterations = 15;
+  return newton_solve(Residual(d, volume), x, n);
+}
+
+const ContinuedCase& case06_by_continuation() {
+  static const ContinuedCase out = [] {
+    const Scene scene = part_filled_scene({});
+    ContinuedCase c{scene, DrumMesh::build(scene.drum.radius(), scene.numerics.cell_size_m), {}, 0, {}, {}, 0, 0};
+    DiscretisationOptions o0;
+    o0.wall_homotopy = 0.0;
+    const Discretisation d0(c.scene, c.mesh, o0);
+    c.x = lithostatic_start(c.scene, d0);
+    c.volume = solids_volume(c.mesh, c.x);
+    const auto t0 = std::chrono::steady_clock::now();
+    c.march = march_to_steady(Residual(d0, c.volume), c.x, MarchOptions{});
+    c.march_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::printf("[coupled continuation] no-slip steady state: %s, %d steps (%d rejected), %.1f s, angle %.2f deg\n",
+                c.march.converged ? "converged" : c.march.reason.c_str(), c.march.steps, c.march.rejected_steps,
+                c.march_s, angle_of(c.scene, c.mesh, c.x));
+    if (!c.march.converged) return c;
+    auto solve = [&](double s, Eigen::VectorXd& xs) {
+      const NewtonReport rep = steady_newton(c.scene, c.mesh, c.volume, s, xs);
+      std::printf("[coupled continuation] s = %.5f: %s in %d iterations, residual %.2e, angle %.2f deg\n", s,
+                  rep.converged ? "converged" : "failed", rep.iterations, rep.residual_history.back(),
+                  rep.converged ? angle_of(c.scene, c.mesh, xs) : NAN);
+      std::fflush(stdout);
+      return rep;
+    };
+    const auto t1 = std::chrono::steady_clock::now();
+    c.continuation = continue_in_parameter(solve, c.x, ContinuationOptions{});
+    c.continuation_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+    const ContinuationReport& r = c.continuation;
+    std::printf("[coupled continuation] %s: %zu accepted steps, %d failed, %d Newton iterations, %.1f s (Jacobians "
+                "%.1f s, LU %.1f s); last s = %.5f\n", r.converged ? "reached s = 1" : r.reason.c_str(), r.s.size(),
+                r.failed_steps, r.newton_iterations, c.continuation_s, r.jacobian_s, r.factorisation_s, r.s.back());
+    if (const char* dump = std::getenv("DRUMCAL_COUPLED_DUMP")) {
+      // x, y, alpha_s, u_x, u_y of every cell (CSV), to compare with a run's fields.
+      if (FILE* f = std::fopen(dump, "w")) {
+        std::fprintf(f, "x_m,y_m,alpha_s,u_x_m_s,u_y_m_s\n");
+        for (int cell = 0; cell < c.mesh.num_cells(); ++cell)
+          std::fprintf(f, "%.9g,%.9g,%.9g,%.9g,%.9g\n", c.mesh.centroid(cell).x(), c.mesh.centroid(cell).y(),
+                       c.x[kVars * cell], c.x[kVars * cell + 1], c.x[kVars * cell + 2]);
+        std::fclose(f);
+      }
+    }
+    return c;
+  }();
+  return out;
+}
+
+}  // namespace
+
+TEST(CoupledPartFilled, JohnsonJacksonWallByContinuationFromTheNoSlipState) {
+  const ContinuedCase& c = case06_by_continuation();
+  ASSERT_TRUE(c.march.converged) << c.march.reason;
+  ASSERT_TRUE(c.continuation.converged) << c.continuation.reason;
+  Eigen::VectorXd x = c.x;
+  const NewtonReport check = steady_newton(c.scene, c.mesh, c.volume, 1.0, x);
+  EXPECT_LE(check.residual_history.front(), 1e-8);  // a zero of case 06's own F
+}
+
+TEST(CoupledPartFilled, TheSteadyStateIsSmoothInTheFittedParameters) {
+  // Issue 18's smoothness bars on the continued case 06 state. Each perturbed state is steady
+  // Newton from the case's state. Asserted: a relative change of 1e-6 in a parameter moves the
+  // angle by less than 1e-3 deg; central differences at relative steps 1e-2 and 1e-3 agree
+  // within 5 % for the tilt of the bed's centre of mass (a smooth functional of the state).
+  // Printed: the same differences of the angle of repose, which has kinks where its alpha_s =
+  // 0.3 iso-line crosses from one interpolation element of the cell field to the next.
+  const ContinuedCase& c = case06_by_continuation();
+  ASSERT_TRUE(c.continuation.converged) << c.continuation.reason;
+  const std::vector<std::pair<std::string, std::function<double&(Scene&)>>> params = {
+      {"models.friction.k_lo", [](Scene& s) -> double& { return s.models.friction.k_lo; }},
+      {"models.friction.k_hi", [](Scene& s) -> double& { return s.models.friction.k_hi; }},
+      {"wall.specularity", [](Scene& s) -> double& { return s.wall.specularity; }},
+      {"wall.friction_angle", [](Scene& s) -> double& { return s.wall.friction_angle_rad; }}};
+  struct Outputs {
+    double angle_deg, tilt_deg;
+  };
+  auto outputs = [&](const Scene& s, const Eigen::VectorXd& x) {
+    double m = 0, mx = 0, my = 0;
+    for (int cell = 0; cell < c.mesh.num_cells(); ++cell) {
+      const double w = x[kVars * cell] * c.mesh.area(cell);
+      m += w;
+      mx += w * c.mesh.centroid(cell).x();
+      my += w * c.mesh.centroid(cell).y();
+    }
+    return Outputs{angle_of(s, c.mesh, x), std::atan2(mx / m, -my / m) * 180.0 / M_PI};
+  };
+  const Outputs o0 = outputs(c.scene, c.x);
+  for (const auto& [name, ref] : params) {
+    auto at = [&](double rel) {
+      Scene s = c.scene;
+      ref(s) *= 1.0 + rel;
+      Eigen::VectorXd x = c.x;
+      const NewtonReport r = steady_newton(s, c.mesh, c.volume, 1.0, x);
+      EXPECT_TRUE(r.converged) << name << " x (1 + " << rel << "): " << r.reason;
+      return outputs(s, x);
+    };
+    const double tiny = at(1e-6).angle_deg - o0.angle_deg;
+    const Outputs p2 = at(1e-2), m2 = at(-1e-2), p3 = at(1e-3), m3 = at(-1e-3);
+    const double a2 = (p2.angle_deg - m2.angle_deg) / 2e-2, a3 = (p3.angle_deg - m3.angle_deg) / 2e-3;
+    const double t2 = (p2.tilt_deg - m2.tilt_deg) / 2e-2, t3 = (p3.tilt_deg - m3.tilt_deg) / 2e-3;
+    std::printf("[coupled smoothness] %s: +1e-6 moves the angle %.2e deg; d/d ln p at steps 1e-2 / 1e-3: angle %.4f / "
+                "%.4f deg (%.1f %%), centre-of-mass tilt %.5f / %.5f deg (%.2f %%)\n", name.c_str(), tiny, a2, a3,
+                100 * std::abs(a2 - a3) / std::max(std::abs(a3), 1e-12), t2, t3,
+                100 * std::abs(t2 - t3) / std::max(std::abs(t3), 1e-12));
+    EXPECT_LT(std::abs(tiny), 1e-3) << name;
+    EXPECT_LE(std::abs(t2 - t3), 0.05 * std::abs(t3)) << name;
+  }
 }
