@@ -28,13 +28,13 @@
 #include "analytic_models.hpp"
 #include "commands.hpp"
 #include "fit_model.hpp"
+#include "common/gnuplot.hpp"
 #include "common/provenance.hpp"
 #include "distributions.hpp"
 #include "emulator.hpp"
 #include "fit_spec.hpp"
 #include "forward/drum_model.hpp"
 #include "mcmc.hpp"
-#include "output/plots.hpp"
 #include "common/progress.hpp"
 #include "posterior.hpp"
 #include "posterior_spec.hpp"
@@ -275,14 +275,9 @@ void write_corner(const std::string& dir, const McmcResult& r, const std::vector
     }
   }
   gp << "unset multiplot\n";
-  // corner.gp names its files relative to the folder (remade there with `gnuplot corner.gp`); a
-  // wrapper changes into the folder first.
+  // corner.gp names its files relative to the folder (remade there with `gnuplot corner.gp`).
   std::ofstream(dir + "/corner.gp") << gp.str();
-  const std::string wrapper = dir + "/corner_run.gp";
-  std::ofstream(wrapper) << "cd '" << dir << "'\nload 'corner.gp'\n";
-  finish_png(wrapper, dir + "/corner.png.tmp", dir + "/corner.png");
-  std::error_code ec;
-  fs::remove(wrapper, ec);
+  finish_png(dir + "/corner.gp", dir + "/corner.png.tmp", dir + "/corner.png");
 }
 
 /// Posterior-predictive band of one scalar output over rpm: for each of (at most 2000) thinned
@@ -742,11 +737,7 @@ int run_posterior(const PosteriorCli& cli) {
     }
     gp << "unset multiplot\n";
     std::ofstream(tmp + "/bands.gp") << gp.str();
-    const std::string wrapper = tmp + "/bands_run.gp";
-    std::ofstream(wrapper) << "cd '" << tmp << "'\nload 'bands.gp'\n";
-    finish_png(wrapper, tmp + "/bands.png.tmp", tmp + "/bands.png");
-    std::error_code ec;
-    fs::remove(wrapper, ec);
+    finish_png(tmp + "/bands.gp", tmp + "/bands.png.tmp", tmp + "/bands.png");
   }
   j["predictive_bands"] = {{"file", "bands.csv"},
                            {"rule", "5/50/95 % of emulator mean + emulator sd z1 (+ tau sigma z2 with the discrepancy)"},

@@ -39,6 +39,7 @@
 #include "forward/drum_model.hpp"
 #include "forward/fitted_scene.hpp"
 #include "common/atomic_file.hpp"
+#include "common/gnuplot.hpp"
 #include "prediction.hpp"
 #include "common/input_error.hpp"
 #include "common/number_format.hpp"
@@ -178,7 +179,7 @@ void write_plot(const std::string& png, const FitReport& f,
             "$t using 1:2:3 with yerrorbars pt 7 lc rgb 'black' title 'target +- sigma', "
             "$f using 1:2 with points pt 5 ps 1.3 lc rgb 'red' title 'fitted'\n";
   std::string w;
-  if (!inverse::run_gnuplot(script, png, &w)) warnings->push_back(w);
+  if (!render_png(script, png, &w)) warnings->push_back(w);
 }
 
 json summary_json(const uq::Summary& s) {

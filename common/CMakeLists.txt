@@ -1,6 +1,6 @@
 # drumcal::common — what solver, inverse, uq and the drivers all use and that is not physics:
 # input errors, all-or-nothing files and output folders, the progress line, provenance of
-# outputs, hashing (OpenSSL's libcrypto).
+# outputs, hashing (OpenSSL's libcrypto), PNG pictures through gnuplot.
 find_package(OpenSSL 3.0 REQUIRED COMPONENTS Crypto)
 
 # Versions of the libraries found at configure time, for the provenance block.
@@ -38,7 +38,7 @@ add_custom_target(drumcal_git_revision
   BYPRODUCTS ${generated}/git_revision.cpp
   COMMENT "git revision for the provenance block")
 
-add_library(drumcal_common STATIC atomic_file.cpp output_folder.cpp progress.cpp sha256.cpp provenance.cpp
+add_library(drumcal_common STATIC atomic_file.cpp gnuplot.cpp output_folder.cpp progress.cpp sha256.cpp provenance.cpp
             ${generated}/git_revision.cpp)
 add_library(drumcal::common ALIAS drumcal_common)
 add_dependencies(drumcal_common drumcal_git_revision)

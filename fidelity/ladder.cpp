@@ -19,7 +19,7 @@
 #include "core/run_output.hpp"
 #include "core/simulation.hpp"
 #include "common/atomic_file.hpp"
-#include "output/plots.hpp"
+#include "common/gnuplot.hpp"
 #include "common/progress.hpp"
 #include "common/input_error.hpp"
 #include "scene/scene_io.hpp"

@@ -1,22 +1,19 @@
 #include "fit_output.hpp"
 
-#include <unistd.h>
-
 #include <nlohmann/json.hpp>
 
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <limits>
 #include <map>
-#include <mutex>
 #include <sstream>
 
 #include "common/provenance.hpp"
 #include "fit_adequacy.hpp"
 #include "common/atomic_file.hpp"
+#include "common/gnuplot.hpp"
 #include "common/number_format.hpp"
 
 namespace drumcal::inverse {
@@ -72,17 +69,6 @@ std::vector<CurvePoint> best_curve(const FitResult& r) {
   return c;
 }
 
-std::string terminal() {
-  static std::once_flag once;
-  static std::string term;
-  std::call_once(once, [] {
-    term = std::system("gnuplot -e \"set terminal pngcairo\" >/dev/null 2>&1") == 0
-               ? "pngcairo size 900,600 enhanced font 'Sans,11'"
-               : "png size 900,600";
-  });
-  return term;
-}
-
 std::string replace_all(std::string s, const std::string& a, const std::string& b) {
   for (size_t p = s.find(a); p != std::string::npos; p = s.find(a, p + b.size())) s.replace(p, a.size(), b);
   return s;
@@ -91,41 +77,6 @@ std::string replace_all(std::string s, const std::string& a, const std::string& 
 std::string gp_escape(std::string s) { return replace_all(s, "\"", "'"); }
 
 }  // namespace
-
-bool run_gnuplot(const std::string& script, const std::string& png, std::string* warning) {
-  if (std::system("command -v gnuplot >/dev/null 2>&1") != 0) {
-    *warning = "gnuplot not found: skipped " + png;
-    return false;
-  }
-  const std::string tmp_png = png + ".tmp." + std::to_string(::getpid()) + ".png";
-  const std::string tmp_gp = png + ".tmp." + std::to_string(::getpid()) + ".gp";
-  std::string s = replace_all(script, "@TERMINAL@", terminal());
-  s = replace_all(s, "@OUTPUT@", "\"" + tmp_png + "\"");
-  {
-    std::ofstream f(tmp_gp);
-    f << s;
-    if (!f) {
-      *warning = "cannot write gnuplot script " + tmp_gp;
-      return false;
-    }
-  }
-  const std::string cmd = "gnuplot \"" + tmp_gp + "\" >/dev/null 2>&1";
-  const int rc = std::system(cmd.c_str());
-  std::error_code ec;
-  fs::remove(tmp_gp, ec);
-  if (rc != 0 || !fs::exists(tmp_png)) {
-    fs::remove(tmp_png, ec);
-    *warning = "gnuplot failed: skipped " + png;
-    return false;
-  }
-  fs::rename(tmp_png, png, ec);
-  if (ec) {
-    *warning = "cannot rename " + tmp_png + " to " + png + ": " + ec.message();
-    fs::remove(tmp_png, ec);
-    return false;
-  }
-  return true;
-}
 
 // Over 120 lines: one fit.json document written section by section.
 std::string fit_json_text(const FitResult& r, const FitSpec& spec, const Targets& targets) {
@@ -350,7 +301,7 @@ void write_fit_outputs(const std::string& dir, const FitResult& r, const FitSpec
   write_text_atomically((fs::path(dir) / "history.csv").string(), history_csv_text(r, spec));
   std::string w;
   auto plot = [&](const std::string& name, const std::string& script) {
-    if (!run_gnuplot(script, (fs::path(dir) / name).string(), &w)) warnings->push_back(w);
+    if (!render_png(script, (fs::path(dir) / name).string(), &w)) warnings->push_back(w);
   };
   const std::string title = gp_escape(spec.title.empty() ? spec.file : spec.title);
 
@@ -561,10 +512,10 @@ void write_compare_outputs(const std::string& dir, const std::vector<CompareEntr
             "set xlabel 'wall time [s]'\nplot " + plots_t + "\n";
   {
     std::string w2;
-    if (!run_gnuplot(script_n, (fs::path(dir) / "compare_points.png").string(), &w2)) warnings->push_back(w2);
+    if (!render_png(script_n, (fs::path(dir) / "compare_points.png").string(), &w2)) warnings->push_back(w2);
   }
   std::string w;
-  if (!run_gnuplot(script, (fs::path(dir) / "compare.png").string(), &w)) warnings->push_back(w);
+  if (!render_png(script, (fs::path(dir) / "compare.png").string(), &w)) warnings->push_back(w);
 }
 
 }  // namespace drumcal::inverse

@@ -59,9 +59,4 @@ void write_compare_outputs(const std::string& dir, const std::vector<CompareEntr
                            const FitSpec& spec, std::vector<std::string>* warnings);
 std::string compare_table(const std::vector<CompareEntry>& entries);
 
-/// Runs a gnuplot script that writes `png` (a temporary file renamed when complete; the script
-/// must use the placeholder @OUTPUT@ for the output file and @TERMINAL@ for the terminal).
-/// Returns false and sets `warning` when gnuplot is missing or fails.
-bool run_gnuplot(const std::string& script, const std::string& png, std::string* warning);
-
 }  // namespace drumcal::inverse

@@ -20,6 +20,7 @@
 #include "common/provenance.hpp"
 #include "estimators.hpp"
 #include "common/atomic_file.hpp"
+#include "common/gnuplot.hpp"
 #include "sampling.hpp"
 #include "common/input_error.hpp"
 #include "common/number_format.hpp"
@@ -451,36 +452,25 @@ std::string Study::analyse(const std::vector<MemberResult>& results, const RunIn
 
 namespace {
 
-/// "pngcairo", "png" or "" (no gnuplot), checked once.
-std::string gnuplot_terminal() {
-  static const std::string term = [] {
-    if (std::system("gnuplot -e \"set terminal pngcairo\" >/dev/null 2>&1") == 0) return std::string("pngcairo");
-    if (std::system("gnuplot -e \"set terminal png\" >/dev/null 2>&1") == 0) return std::string("png");
-    return std::string();
-  }();
-  return term;
-}
-
+/// The pictures of study.json: one script, plots.gp, in a temporary folder beside the PNGs; it
+/// names its data and outputs relative to that folder (common/gnuplot.hpp runs it there).
 void write_plots(const std::string& dir, const ojson& j) {
-  const std::string term = gnuplot_terminal();
-  if (term.empty()) {
+  if (!gnuplot_available()) {
     std::cerr << "drumcal: warning: gnuplot not found; PNG plots skipped\n";
     return;
   }
   const std::string tmp = (fs::path(dir) / (".plots.tmp." + std::to_string(::getpid()))).string();
   fs::create_directories(tmp);
   std::ostringstream gp;
-  gp << "set terminal " << term << " size 900,600 noenhanced\n";
+  gp << "set terminal " << gnuplot_png_terminal() << " size 900,600 noenhanced\n";
   std::vector<std::pair<std::string, std::string>> pngs;  // tmp, final
   auto out = [&](const std::string& name) {
-    const std::string t = tmp + "/" + name, f = (fs::path(dir) / name).string();
-    pngs.emplace_back(t, f);
-    gp << "set output '" << t << "'\nreset\n";
+    pngs.emplace_back(tmp + "/" + name, (fs::path(dir) / name).string());
+    gp << "set output '" << name << "'\nreset\n";
   };
   auto dat = [&](const std::string& name, const std::string& text) {
-    const std::string p = tmp + "/" + name;
-    std::ofstream(p) << text;
-    return p;
+    std::ofstream(tmp + "/" + name) << text;
+    return name;
   };
   // Angle of repose against rpm with bands and targets.
   if (j.contains("angle_of_repose_bands") && !j["angle_of_repose_bands"].empty()) {
@@ -566,18 +556,8 @@ indices:
     return;
   }
   gp << "unset output\n";
-  const std::string script = dat("plots.gp", gp.str());
-  const std::string cmd = "gnuplot '" + script + "' >'" + tmp + "/gnuplot.log' 2>&1";
-  if (std::system(cmd.c_str()) != 0) {
-    std::ifstream log(tmp + "/gnuplot.log");
-    std::string line, first;
-    std::getline(log, first);
-    std::cerr << "drumcal: warning: gnuplot failed (" << first << "); some PNG plots may be missing\n";
-  }
-  for (const auto& [t, f] : pngs) {
-    std::error_code ec;
-    if (fs::exists(t) && fs::file_size(t, ec) > 0) fs::rename(t, f, ec);
-  }
+  dat("plots.gp", gp.str());
+  finish_pngs(tmp + "/plots.gp", pngs);
   fs::remove_all(tmp);
 }
 

@@ -4,14 +4,13 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
-#include <mutex>
 #include <sstream>
 
 #include "common/atomic_file.hpp"
+#include "common/gnuplot.hpp"
 
 namespace drumcal {
 namespace {
@@ -31,23 +30,6 @@ std::string dquote(const std::string& s) {
   return o + "\"";
 }
 
-std::string shell_quote(const std::string& s) {
-  std::string o = "'";
-  for (char c : s) o += (c == '\'') ? std::string("'\\''") : std::string(1, c);
-  return o + "'";
-}
-
-/// Runs a shell command and captures stdout+stderr (popen: no library in the dependency list
-/// runs processes; std::system cannot capture output).
-int run_capture(const std::string& cmd, std::string& out) {
-  out.clear();
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  if (!p) return -1;
-  std::array<char, 512> buf{};
-  while (fgets(buf.data(), static_cast<int>(buf.size()), p)) out += buf.data();
-  return pclose(p);
-}
-
 std::string fmt(double v, int prec = 3) {
   std::ostringstream os;
   os << std::fixed << std::setprecision(prec) << v;
@@ -57,60 +39,6 @@ std::string fmt(double v, int prec = 3) {
 std::string path_in(const std::string& dir, const std::string& name) {
   return (fs::path(dir) / name).string();
 }
-
-}  // namespace
-
-std::string gnuplot_png_terminal() {
-  static std::once_flag once;
-  static std::string term;
-  std::call_once(once, [] {
-    std::string out;
-    if (run_capture("gnuplot -e \"set terminal\" </dev/null", out) != 0) return;
-    term = out.find("pngcairo") != std::string::npos ? "pngcairo" : (out.find(" png ") != std::string::npos ? "png" : "");
-  });
-  return term;
-}
-
-bool gnuplot_available() { return !gnuplot_png_terminal().empty(); }
-
-bool run_gnuplot(const std::string& script) {
-  if (!gnuplot_available()) {
-    std::cerr << "drumcal: warning: gnuplot with a png terminal not found; skipping " << script
-              << " (data and script are kept)\n";
-    return false;
-  }
-  // A kept script names its data and output files relative to its own folder (so that it still
-  // runs after the folder is renamed into place): gnuplot runs in that folder.
-  std::string out;
-  const fs::path sp(script);
-  const std::string folder = sp.has_parent_path() ? sp.parent_path().string() : ".";
-  const int rc = run_capture("cd " + shell_quote(folder) + " && gnuplot " + shell_quote(sp.filename().string()) +
-                                 " </dev/null",
-                             out);
-  if (rc != 0) {
-    std::cerr << "drumcal: warning: gnuplot failed on " << script << ": " << out << "\n";
-    return false;
-  }
-  return true;
-}
-
-bool finish_png(const std::string& script, const std::string& png_tmp, const std::string& png) {
-  if (!run_gnuplot(script)) {
-    std::error_code ec;
-    fs::remove(png_tmp, ec);
-    return false;
-  }
-  std::error_code ec;
-  fs::rename(png_tmp, png, ec);
-  if (ec) {
-    std::cerr << "drumcal: warning: cannot move " << png_tmp << " to " << png << ": " << ec.message()
-              << "\n";
-    return false;
-  }
-  return true;
-}
-
-namespace {
 
 /// Preamble: terminal, temporary output (renamed over the PNG after gnuplot succeeds).
 std::string preamble(const std::string& png_tmp, int w, int h) {

@@ -1,9 +1,8 @@
 #pragma once
 /// \file plots.hpp
-/// PNG pictures through gnuplot: data files and a .gp script are written into the output folder
-/// and gnuplot is run on the script (so the picture can be remade or restyled by hand).
-/// Terminal: pngcairo when `gnuplot -e "set terminal"` lists it, else png. A missing or failing
-/// gnuplot prints a warning on stderr and returns false; it never throws and never fails a run.
+/// Pictures of a field and of profiles: data files and a .gp script are written into the output
+/// folder and run by gnuplot (common/gnuplot.hpp), so the picture can be remade or restyled by
+/// hand. A missing or failing gnuplot gives a warning and false; never an exception.
 #include <string>
 #include <vector>
 
@@ -11,17 +10,6 @@
 #include "mesh/drum_mesh.hpp"
 
 namespace drumcal {
-
-/// True when a gnuplot executable runs (checked once per process).
-bool gnuplot_available();
-/// "pngcairo" or "png" (empty if gnuplot is missing).
-std::string gnuplot_png_terminal();
-/// Runs gnuplot on `script` (path) in the script's folder, so the script names its data and
-/// output files relative to it; returns false (with a warning on stderr) on failure.
-bool run_gnuplot(const std::string& script);
-/// Runs gnuplot on `script`, which writes `png_tmp`, then renames it to `png` (no half-written
-/// picture is left under the final name); false with a warning on failure.
-bool finish_png(const std::string& script, const std::string& png_tmp, const std::string& png);
 
 struct FlowPlotOptions {
   std::string title;                     ///< first title line, e.g. "case05, 20 rpm, time average"

@@ -13,7 +13,7 @@
 #include <sstream>
 #include <string>
 
-#include "output/plots.hpp"
+#include "common/gnuplot.hpp"
 
 namespace fs = std::filesystem;
 
