@@ -41,7 +41,7 @@ void predict_left_out(FoldResult& f, const FitSpec& spec, const Targets& targets
   f.predicted = true;
   f.angle_target_deg = st.angle_deg;
   f.angle_sigma_deg = st.angle_sigma_deg;
-  f.angle_predicted_deg = e->cases[0].angle_deg;
+  f.angle_predicted_deg = e->cases[0].result->angle_of_repose_deg;
   f.angle_error_deg = std::isfinite(st.angle_deg) ? f.angle_predicted_deg - st.angle_deg : kNaN;
   double se = 0, sz = 0;
   const auto& info = engine.residual_info();

@@ -52,7 +52,7 @@ double interpolate(const std::vector<ProfileSample>& p, double r, bool* extrapol
 }  // namespace
 
 struct Engine::CaseEntry {
-  std::shared_future<CaseResult> result;
+  std::shared_future<std::shared_ptr<const CaseResult>> result;
   std::vector<double> sub;  ///< scaled values of the unknowns this case depends on
   bool done = false;
   std::shared_ptr<const SolverState> state;
@@ -178,14 +178,15 @@ void Engine::residuals_for(PointEvaluation& pe) const {
   size_t k = 0;
   for (size_t s = 0; s < pe.cases.size(); ++s) {
     auto& c = pe.cases[s];
-    std::vector<ProfileSample> prof = c.profile;
+    const CaseResult& r = *c.result;
+    std::vector<ProfileSample> prof = r.profile;
     std::sort(prof.begin(), prof.end(),
               [](const ProfileSample& a, const ProfileSample& b) { return a.r_over_R < b.r_over_R; });
-    for (; k < info_.size() && info_[k].rpm == c.rpm; ++k) {
+    for (; k < info_.size() && info_[k].rpm == r.rpm; ++k) {
       const auto& ri = info_[k];
       double sim = 0;
-      if (ri.kind == "angle") sim = c.angle_deg;
-      else if (ri.kind == "active_layer") sim = c.active_layer_m;
+      if (ri.kind == "angle") sim = r.angle_of_repose_deg;
+      else if (ri.kind == "active_layer") sim = r.active_layer_thickness_m;
       else {
         bool ex = false;
         sim = interpolate(prof, ri.r_over_R, &ex);
@@ -194,12 +195,12 @@ void Engine::residuals_for(PointEvaluation& pe) const {
       if (!std::isfinite(sim)) {
         pe.ok = false;
         if (ri.kind == "profile" && !prof.empty())
-          pe.reason = fmt(c.rpm) + " rpm: no simulated profile value at r/R = " +
+          pe.reason = fmt(r.rpm) + " rpm: no simulated profile value at r/R = " +
                       fmt(ri.r_over_R, 4) + " (simulated profile covers [" +
                       fmt(prof.front().r_over_R, 4) + ", " + fmt(prof.back().r_over_R, 4) +
                       "], extrapolated at most 0.1)";
         else
-          pe.reason = fmt(c.rpm) + " rpm: simulated " + ri.kind + " is not finite";
+          pe.reason = fmt(r.rpm) + " rpm: simulated " + ri.kind + " is not finite";
         pe.residuals.clear();
         return;
       }
@@ -222,7 +223,7 @@ std::vector<Engine::EvalPtr> Engine::evaluate(const std::vector<std::vector<doub
   };
   std::map<std::vector<double>, Pending> pending;
   std::vector<Case> to_run;
-  std::vector<std::promise<CaseResult>> promises;
+  std::vector<std::promise<std::shared_ptr<const CaseResult>>> promises;
   std::vector<std::shared_ptr<CaseEntry>> run_entries;
   {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -290,7 +291,7 @@ std::vector<Engine::EvalPtr> Engine::evaluate(const std::vector<std::vector<doub
       e->done = true;
       for (size_t s = 0; s < ns; ++s)
         if (space_.speeds()[s] == to_run[k].rpm) done_by_speed_[s].push_back(e);
-      promises[k].set_value(std::move(results[k]));
+      promises[k].set_value(std::make_shared<const CaseResult>(std::move(results[k])));
     }
   }
 
@@ -302,21 +303,13 @@ std::vector<Engine::EvalPtr> Engine::evaluate(const std::vector<std::vector<doub
     pe->x = space_.to_physical(u);
     pe->ok = true;
     for (size_t s = 0; s < ns; ++s) {
-      const CaseResult& r = p.entries[s]->result.get();
       CaseOutcome c;
-      c.rpm = space_.speeds()[s];
-      c.ok = r.ok;
-      c.reason = r.reason;
-      c.mode = r.mode;
-      c.angle_deg = r.angle_of_repose_deg;
-      c.active_layer_m = r.active_layer_thickness_m;
-      c.profile = r.profile;
-      c.wall_time_s = r.wall_time_s;
-      c.steps = r.steps;
+      c.result = p.entries[s]->result.get();
       c.warm_started = p.warm[s];
+      const CaseResult& r = *c.result;
       if (!r.ok && pe->ok) {
         pe->ok = false;
-        pe->reason = fmt(c.rpm) + " rpm: " + (r.reason.empty() ? "failed (no reason given)" : r.reason);
+        pe->reason = fmt(r.rpm) + " rpm: " + (r.reason.empty() ? "failed (no reason given)" : r.reason);
       }
       pe->cases.push_back(std::move(c));
     }

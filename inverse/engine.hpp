@@ -45,16 +45,10 @@
 
 namespace drumcal::inverse {
 
+/// One speed of a parameter point: the model's result, shared with the case cache (never null),
+/// and what the engine adds to it.
 struct CaseOutcome {
-  double rpm = 0;
-  bool ok = false;
-  std::string reason;
-  std::string mode;
-  double angle_deg = 0;
-  double active_layer_m = 0;
-  std::vector<ProfileSample> profile;
-  double wall_time_s = 0;
-  long steps = 0;
+  std::shared_ptr<const CaseResult> result;
   bool warm_started = false;
   int extrapolated_profile_points = 0;  ///< target points beyond the simulated profile's ends
 };

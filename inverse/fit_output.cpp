@@ -260,8 +260,9 @@ std::string history_csv_row(const PointEvaluation& e) {
      << (e.ok ? "ok" : "failed") << "," << (e.ok ? g(e.misfit, 10) : "");
   for (double x : e.x) os << "," << g(x, 10);
   for (const auto& c : e.cases) {
-    os << "," << (c.ok ? g(c.angle_deg, 8) : "") << "," << (c.ok ? g(c.active_layer_m, 8) : "")
-       << "," << (c.ok ? 1 : 0) << "," << g(c.wall_time_s, 4) << "," << (c.warm_started ? 1 : 0)
+    const CaseResult& r = *c.result;
+    os << "," << (r.ok ? g(r.angle_of_repose_deg, 8) : "") << "," << (r.ok ? g(r.active_layer_thickness_m, 8) : "")
+       << "," << (r.ok ? 1 : 0) << "," << g(r.wall_time_s, 4) << "," << (c.warm_started ? 1 : 0)
        << "," << c.extrapolated_profile_points;
   }
   os << "," << csv_quote(e.reason) << "\n";
@@ -334,8 +335,9 @@ void write_fit_outputs(const std::string& dir, const FitResult& r, const FitSpec
   for (size_t s = 0; s < spec.speeds.size(); ++s) {
     const SpeedTarget& st = targets.at(spec.speeds[s], spec.file);
     ang << spec.speeds[s] << " " << st.angle_deg << " " << st.angle_sigma_deg << " "
-        << (r.best && r.best->cases[s].ok ? g(r.best->cases[s].angle_deg, 8) : "NaN") << " "
-        << (r.start && r.start->cases[s].ok ? g(r.start->cases[s].angle_deg, 8) : "NaN") << "\n";
+        << (r.best && r.best->cases[s].result->ok ? g(r.best->cases[s].result->angle_of_repose_deg, 8) : "NaN") << " "
+        << (r.start && r.start->cases[s].result->ok ? g(r.start->cases[s].result->angle_of_repose_deg, 8) : "NaN")
+        << "\n";
   }
   plot("angle_fit.png",
        "$a << EOD\n" + ang.str() + "EOD\nset terminal @TERMINAL@\nset output @OUTPUT@\nset grid\n"
@@ -352,11 +354,11 @@ void write_fit_outputs(const std::string& dir, const FitResult& r, const FitSpec
     std::ostringstream tg, fit, start;
     for (const auto& p : st.profile) tg << p.r_over_R << " " << p.u_t << " " << p.sigma << "\n";
     auto dump = [](std::ostringstream& o, const Engine::EvalPtr& e, size_t k) {
-      if (!e || !e->cases[k].ok) {
+      if (!e || !e->cases[k].result->ok) {
         o << "NaN NaN\n";
         return;
       }
-      for (const auto& p : e->cases[k].profile) o << p.r_over_R << " " << g(p.u_t, 8) << "\n";
+      for (const auto& p : e->cases[k].result->profile) o << p.r_over_R << " " << g(p.u_t, 8) << "\n";
     };
     dump(fit, r.best, s);
     dump(start, r.start, s);

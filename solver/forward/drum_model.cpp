@@ -42,8 +42,11 @@ class DrumModel final : public ForwardModel {
     out.ok = r.ok && r.diagnostics.surface.ok;
     out.mode = r.mode;
     out.reason = !r.ok ? r.reason : (r.diagnostics.surface.ok ? "" : r.diagnostics.reason);
+    out.mode_reason = r.mode_reason;
+    out.steadiness = r.steady_note;
     out.steps = r.steps;
     if (out.ok) {
+    out.cells = r.cells;
       out.angle_of_repose_deg = r.diagnostics.surface.angle_deg;
       out.active_layer_thickness_m = r.diagnostics.active_layer.ok ? r.diagnostics.active_layer.thickness_m : 0.0;
       for (const auto& p : r.diagnostics.profile)

@@ -16,10 +16,10 @@ std::vector<CaseResult> ForwardModel::evaluate(const std::vector<Case>& cases, c
       try {
         out[i] = evaluate_case(cases[i], f);
       } catch (const std::exception& e) {  // a failed case is a result, never a crash
-        out[i].rpm = cases[i].rpm;
         out[i].ok = false;
         out[i].reason = std::string("exception: ") + e.what();
       }
+      out[i].rpm = cases[i].rpm;
     }
   };
   const int n = std::max(1, std::min<int>(threads, static_cast<int>(cases.size())));

@@ -46,17 +46,22 @@ struct Case {
   std::shared_ptr<const SolverState> warm_start;  ///< may be null (cold start)
 };
 
+/// The outputs of one forward evaluation of one speed: what the fit (inverse::CaseOutcome), the
+/// studies and the fidelity ladder (LadderRow) hold, each with only its own fields beside it.
 struct CaseResult {
-  double rpm = 0.0;
-  bool ok = false;
+  double rpm = 0.0;                ///< the case's speed
+  bool ok = false;                 ///< the evaluation finished and measured the angle of repose
   std::string reason;              ///< empty when ok; otherwise why it failed (time, cell, quantity)
   std::string mode;                ///< "steady" or "transient" (or "analytic")
+  std::string mode_reason;         ///< why the mode is what it is (drum model; else empty)
+  std::string steadiness;          ///< drum model: numerics.auto_steady's note (else empty)
   double angle_of_repose_deg = 0;  ///< dynamic angle of repose (alpha_s = 0.3 iso-line)
-  double active_layer_thickness_m = 0;
-  std::vector<ProfileSample> profile;
+  double active_layer_thickness_m = 0;  ///< 0 when none was found
+  std::vector<ProfileSample> profile;   ///< the valid points only
   std::map<std::string, double> extra;  ///< further scalar outputs a model offers
   double wall_time_s = 0;          ///< the cost of this case
   long steps = 0;                  ///< time steps or nonlinear iterations spent
+  int cells = 0;                   ///< grid cells (drum model; else 0)
   std::shared_ptr<const SolverState> state;  ///< final state, for warm starts (may be null)
 };
 
@@ -69,7 +74,8 @@ class ForwardModel {
   virtual std::vector<std::string> parameter_keys() const = 0;
   virtual std::string name() const = 0;
 
-  /// A batch of cases evaluated concurrently on up to `threads` threads (order preserved).
+  /// A batch of cases evaluated concurrently on up to `threads` threads (order preserved); each
+  /// result's rpm is its case's.
   std::vector<CaseResult> evaluate(const std::vector<Case>& cases, const Fidelity& f,
                                    int threads = 1) const;
 };

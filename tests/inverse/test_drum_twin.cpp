@@ -131,10 +131,10 @@ TEST(InverseDrumTwin, FittedSceneReproducesTheFitsEvaluation) {
   c.rpm = 65.0;  // no parameters, no fidelity: the scene alone
   const CaseResult again = make_drum_model(path)->evaluate_case(c, Fidelity{});
   ASSERT_TRUE(again.ok) << again.reason;
-  EXPECT_EQ(again.angle_of_repose_deg, r.best->cases[0].angle_deg);
-  ASSERT_EQ(again.profile.size(), r.best->cases[0].profile.size());
+  EXPECT_EQ(again.angle_of_repose_deg, r.best->cases[0].result->angle_of_repose_deg);
+  ASSERT_EQ(again.profile.size(), r.best->cases[0].result->profile.size());
   for (size_t i = 0; i < again.profile.size(); ++i)
-    EXPECT_EQ(again.profile[i].u_t, r.best->cases[0].profile[i].u_t);
+    EXPECT_EQ(again.profile[i].u_t, r.best->cases[0].result->profile[i].u_t);
   std::filesystem::remove_all(dir);
 }
 
