@@ -91,11 +91,11 @@ void register_fidelity(CLI::App& app) {
     const Ladder lad = run_fidelity_ladder(spec);  // InputError before anything runs
     write_ladder_outputs(spec.out_dir, lad);
     std::cout << "reference: " << lad.reference_source;
-    if (lad.reference.angle_deg) std::cout << ", angle of repose " << *lad.reference.angle_deg << " deg";
-    std::cout << ", wall time " << lad.reference.wall_time_s << " s\n\n"
+    if (lad.reference.angle_deg()) std::cout << ", angle of repose " << *lad.reference.angle_deg() << " deg";
+    std::cout << ", wall time " << lad.reference.run.wall_time_s << " s\n\n"
               << ladder_markdown(lad) << "\nladder wall time " << lad.wall_time_s << " s; results in "
               << spec.out_dir << "/ladder.{csv,json,png}\n";
-    if (lad.reference.status != "ok" || !lad.reference.angle_deg) {
+    if (lad.reference.status != "ok" || !lad.reference.angle_deg()) {
       std::cerr << "drumcal fidelity: the reference run failed or found no angle of repose ("
                 << lad.reference.reason << "): no errors in the table\n";
       throw CLI::RuntimeError(3);

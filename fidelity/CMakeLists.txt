@@ -1,7 +1,7 @@
-# drumcal::fidelity — the fidelity ladder of `drumcal fidelity`: rungs of one scene run on threads,
-# their errors against a reference run, ladder.json/.csv and a picture. A driver of the solver
-# beside the fits (inverse/) and the studies (uq/), in a folder of its own because it needs
-# neither of them.
+# drumcal::fidelity — the fidelity ladder of `drumcal fidelity`: rungs of one scene evaluated by the
+# drum forward model (forward/drum_model.hpp) on threads, their errors against a reference run,
+# ladder.json/.csv and a picture. A client of the forward model beside the fits (inverse/) and
+# the studies (uq/), in a folder of its own because it needs neither of them.
 add_library(drumcal_fidelity STATIC ladder.cpp)
 add_library(drumcal::fidelity ALIAS drumcal_fidelity)
 target_include_directories(drumcal_fidelity PUBLIC ${PROJECT_SOURCE_DIR})

@@ -16,12 +16,11 @@
 #include <sstream>
 #include <thread>
 
-#include "core/run_output.hpp"
-#include "core/simulation.hpp"
 #include "common/atomic_file.hpp"
 #include "common/gnuplot.hpp"
 #include "common/progress.hpp"
 #include "common/input_error.hpp"
+#include "forward/drum_model.hpp"
 #include "scene/scene_io.hpp"
 #include "scene/schema.hpp"
 
@@ -93,25 +92,6 @@ std::string gp_quote(const std::string& s) {
   return o + "'";
 }
 
-/// The row of a finished run, with the same meaning of each value as result.json.
-LadderRow row_from_run(const RunResult& r) {
-  LadderRow row;
-  row.status = r.ok ? "ok" : "failed";
-  row.reason = r.ok ? (r.diagnostics.ok ? "" : r.diagnostics.reason) : r.reason;
-  row.mode = r.mode;
-  row.mode_reason = r.mode_reason;
-  row.steadiness = r.steady_note;
-  row.wall_time_s = r.wall_time_s;
-  row.cells = r.cells;
-  row.steps = r.steps;
-  if (r.ok && r.diagnostics.surface.ok) row.angle_deg = r.diagnostics.surface.angle_deg;
-  if (r.ok && r.diagnostics.active_layer.ok) row.active_layer_m = r.diagnostics.active_layer.thickness_m;
-  if (r.ok)
-    for (const auto& p : r.diagnostics.profile)
-      row.profile.push_back({p.r_over_R, std::isfinite(p.u_t) ? p.u_t : 0.0, p.valid});
-  return row;
-}
-
 /// True when `dir` holds a finished run (result.json) of exactly this resolved scene.
 bool same_run(const std::string& dir, const Scene& scene) {
   const fs::path d(dir);
@@ -123,14 +103,19 @@ bool same_run(const std::string& dir, const Scene& scene) {
   return text.str() == scene_to_toml(scene);
 }
 
+/// One run of the ladder: the model's case and fidelity (the rung's overrides) and the scene
+/// they resolve to (for --resume: an earlier folder of the same resolved scene is reused).
 struct Task {
   Scene scene;
+  Fidelity fidelity;
+  Case run;       ///< rpm, the noise parameter, output_dir
   LadderRow row;  ///< name, overrides, output_dir, is_reference filled in
   long noise_of = -1;  ///< index of the task whose noise probe this is (-1: a row of the table)
 };
 
-/// The scene with the float key `key` multiplied by (1 + rel) (InputError naming --noise).
-Scene perturbed(const Scene& scene, const std::string& key, double rel) {
+/// The float key `key` of the scene multiplied by (1 + rel), in the key's file unit
+/// (InputError naming --noise).
+double perturbed_value(const Scene& scene, const std::string& key, double rel) {
   const KeyInfo* k = find_key(key);
   if (!k)
     throw InputError("--noise " + key + ": not a scene key (" + key_hint(key) + ")");
@@ -141,8 +126,7 @@ Scene perturbed(const Scene& scene, const std::string& key, double rel) {
     throw InputError("--noise " + key + "=" + fmt_g(rel) + ": the relative change must be in [0, 0.5]");
   Scene s = scene;
   const double file_value = *k->f(s) / k->to_si;
-  apply_parameter(s, key, file_value * (1.0 + rel), "--noise " + key);
-  return s;
+  return file_value * (1.0 + rel);
 }
 
 }  // namespace
@@ -218,17 +202,14 @@ std::vector<RungSpec> default_ladder() {
 
 // --- errors and the Pareto front ----------------------------------------------------------------
 
-std::optional<double> profile_rms_difference(const std::vector<LadderProfilePoint>& rung,
-                                             const std::vector<LadderProfilePoint>& reference) {
-  std::vector<LadderProfilePoint> a;
-  for (const auto& p : rung)
-    if (p.valid) a.push_back(p);
+std::optional<double> profile_rms_difference(const std::vector<ProfileSample>& rung,
+                                             const std::vector<ProfileSample>& reference) {
+  std::vector<ProfileSample> a = rung;
   std::sort(a.begin(), a.end(), [](const auto& x, const auto& y) { return x.r_over_R < y.r_over_R; });
   if (a.size() < 2) return std::nullopt;
   double sum = 0.0;
   int n = 0;
   for (const auto& q : reference) {
-    if (!q.valid) continue;
     const double x = q.r_over_R;
     if (x < a.front().r_over_R || x > a.back().r_over_R) continue;  // no extrapolation
     // the segment [x0, x1] that holds x
@@ -272,15 +253,17 @@ void evaluate_ladder(std::vector<LadderRow>& rows, const LadderRow& reference) {
     r.profile_rms_m_s.reset();
     r.active_layer_error_m.reset();
     if (r.status == "ok" && reference.status == "ok") {
-      if (r.angle_deg && reference.angle_deg) r.angle_error_deg = std::abs(*r.angle_deg - *reference.angle_deg);
-      r.profile_rms_m_s = profile_rms_difference(r.profile, reference.profile);
-      if (r.active_layer_m && reference.active_layer_m)
-        r.active_layer_error_m = std::abs(*r.active_layer_m - *reference.active_layer_m);
+      if (r.angle_deg() && reference.angle_deg())
+        r.angle_error_deg = std::abs(*r.angle_deg() - *reference.angle_deg());
+      r.profile_rms_m_s = profile_rms_difference(r.run.profile, reference.run.profile);
+      if (r.active_layer_m() && reference.active_layer_m())
+        r.active_layer_error_m = std::abs(*r.active_layer_m() - *reference.active_layer_m());
     }
     ParetoPoint p;
-    p.eligible = r.angle_error_deg && r.profile_rms_m_s && std::isfinite(r.wall_time_s) && r.wall_time_s > 0;
+    const double wall = r.run.wall_time_s;
+    p.eligible = r.angle_error_deg && r.profile_rms_m_s && std::isfinite(wall) && wall > 0;
     if (p.eligible) {
-      p.wall_time_s = r.wall_time_s;
+      p.wall_time_s = wall;
       p.angle_error_deg = *r.angle_error_deg;
       p.profile_rms_m_s = *r.profile_rms_m_s;
     }
@@ -305,21 +288,26 @@ LadderRow read_run_row(const std::string& dir, const std::string& where) {
   }
   LadderRow row;
   row.output_dir = dir;
+  CaseResult& run = row.run;
   try {
     row.status = j.at("status").get<std::string>();
     row.reason = j.value("reason", j.value("diagnostics_reason", ""));
-    row.mode = j.value("mode", "transient");
-    row.mode_reason = j.value("mode_reason", "");
-    row.steadiness = j.value("steadiness", "");
-    row.wall_time_s = j.at("wall_time_s").get<double>();
-    row.cells = j.at("cells").get<int>();
-    row.steps = j.value("steps", 0L);
-    if (j.contains("angle_of_repose_deg") && j["angle_of_repose_deg"].is_number())
-      row.angle_deg = j["angle_of_repose_deg"].get<double>();
+    run.rpm = j.value("rpm", 0.0);
+    run.mode = j.value("mode", "transient");
+    run.mode_reason = j.value("mode_reason", "");
+    run.steadiness = j.value("steadiness", "");
+    run.wall_time_s = j.at("wall_time_s").get<double>();
+    run.cells = j.at("cells").get<int>();
+    run.steps = j.value("steps", 0L);
+    // As the drum model reports it: ok when the run finished with an angle of repose.
+    run.ok = row.status == "ok" && j.contains("angle_of_repose_deg") && j["angle_of_repose_deg"].is_number();
+    if (run.ok) run.angle_of_repose_deg = j["angle_of_repose_deg"].get<double>();
+    run.reason = run.ok ? "" : row.reason;
     if (j.contains("active_layer_thickness_m") && j["active_layer_thickness_m"].is_number())
-      row.active_layer_m = j["active_layer_thickness_m"].get<double>();
+      run.active_layer_thickness_m = j["active_layer_thickness_m"].get<double>();
     for (const auto& p : j.at("profile"))
-      row.profile.push_back({p.at("r_over_R").get<double>(), p.at("u_t").get<double>(), p.value("valid", true)});
+      if (p.value("valid", true))
+        run.profile.push_back({p.at("r_over_R").get<double>(), p.at("u_t").get<double>()});
   } catch (const nlohmann::json::exception& e) {
     throw InputError(where + ": " + path + ": missing or malformed key (" + e.what() + ")");
   }
@@ -332,37 +320,43 @@ LadderRow read_reference_run(const std::string& dir) {
   row.name = "reference";
   row.is_reference = true;
   if (row.status != "ok") throw InputError(where + ": the reference run failed: " + row.reason);
-  if (!row.angle_deg) throw InputError(where + ": the reference run has no angle of repose: " + row.reason);
+  if (!row.angle_deg()) throw InputError(where + ": the reference run has no angle of repose: " + row.reason);
   return row;
 }
 
 // --- running the ladder ---------------------------------------------------------------------------
 
-// Over 120 lines: the checks before any run, the run queue on up to spec.jobs threads and the rows share the task list.
-Ladder run_fidelity_ladder(const LadderSpec& spec) {
-  // Every run's overrides: no pictures or VTK by default (the table is the product), then the
-  // common --set ones, then the rung's own.
-  std::vector<std::string> common{"outputs.png=false", "outputs.vtk=false"};
-  common.insert(common.end(), spec.sets.begin(), spec.sets.end());
-  const Scene base = load_scene(spec.scene_file, common);  // InputError naming --set KEY=VALUE
+namespace {
 
-  Ladder lad;
-  lad.scene_file = spec.scene_file;
-  lad.rpm = base.operation.rpm;
-  lad.sets = spec.sets;
+/// "key=value" as a (key, value) pair, both trimmed (the form Fidelity::overrides takes).
+std::pair<std::string, std::string> split_set(const std::string& kv) {
+  const auto eq = kv.find('=');
+  if (eq == std::string::npos) return {trim(kv), ""};
+  return {trim(kv.substr(0, eq)), trim(kv.substr(eq + 1))};
+}
 
-  // 1. Check everything before running anything: the reference folder, the rungs' scenes.
-  if (!spec.reference_dir.empty()) {
-    lad.reference = read_reference_run(spec.reference_dir);
-    const double ref_rpm = [&] {
-      std::ifstream in(fs::path(spec.reference_dir) / "result.json");
-      return nlohmann::json::parse(in).value("rpm", lad.rpm);
-    }();
-    if (std::abs(ref_rpm - lad.rpm) > 1e-9)
-      throw InputError("--reference " + spec.reference_dir + ": the reference ran at " + fmt_g(ref_rpm) +
-                       " rpm, the ladder runs at " + fmt_g(lad.rpm) + " rpm (--rpm or --set operation.rpm)");
-    lad.reference_source = spec.reference_dir;
-  }
+/// What every run of the ladder shares: the forward model (the scene with the common overrides)
+/// and the scene itself, for the checks and the reference's description.
+struct LadderBase {
+  std::vector<std::string> sets;  ///< no pictures or VTK (the table is the product), then --set
+  Scene scene;
+  std::unique_ptr<ForwardModel> model;
+};
+
+LadderBase ladder_base(const LadderSpec& spec) {
+  LadderBase b;
+  b.sets = {"outputs.png=false", "outputs.vtk=false"};
+  b.sets.insert(b.sets.end(), spec.sets.begin(), spec.sets.end());
+  b.scene = load_scene(spec.scene_file, b.sets);  // InputError naming --set KEY=VALUE
+  std::vector<std::pair<std::string, std::string>> pairs;
+  for (const auto& kv : b.sets) pairs.push_back(split_set(kv));
+  b.model = make_drum_model(spec.scene_file, pairs);
+  return b;
+}
+
+/// The rungs' tasks, each scene checked now (InputError naming the `--rung` text), the reference
+/// first unless it is read from a folder (then lad.reference_source is already set).
+std::vector<Task> rung_tasks(const LadderSpec& spec, const LadderBase& base, Ladder& lad) {
   std::vector<std::string> names{"reference"};
   std::vector<Task> tasks;
   for (const auto& rung : spec.rungs) {
@@ -370,7 +364,7 @@ Ladder run_fidelity_ladder(const LadderSpec& spec) {
       throw InputError("--rung '" + rung_text(rung) + "': the name '" + rung.name +
                        "' is already used" + (rung.name == "reference" ? " (by the reference row)" : ""));
     names.push_back(rung.name);
-    std::vector<std::string> sets = common;
+    std::vector<std::string> sets = base.sets;
     sets.insert(sets.end(), rung.overrides.begin(), rung.overrides.end());
     Task t;
     try {
@@ -380,77 +374,98 @@ Ladder run_fidelity_ladder(const LadderSpec& spec) {
     }
     t.row.name = rung.name;
     t.row.overrides = rung.overrides;
+    t.fidelity.name = rung.name;
+    for (const auto& kv : rung.overrides) t.fidelity.overrides.push_back(split_set(kv));
     tasks.push_back(std::move(t));
   }
   if (spec.jobs < 1) throw InputError("--jobs " + std::to_string(spec.jobs) + ": must be >= 1");
   if (spec.reference_dir.empty()) {
+    const Scene& s = base.scene;
     Task t;
-    t.scene = base;
+    t.scene = s;
     t.row.name = "reference";
     t.row.is_reference = true;
     tasks.insert(tasks.begin(), std::move(t));
     char src[200];
-    std::snprintf(src, sizeof src, "the scene itself: %g mm grid, %s", base.numerics.cell_size_m * 1e3,
-                  base.numerics.end_time_s > 0
-                      ? (fmt_g(base.numerics.end_time_s) + " s").c_str()
-                      : (fmt_g(base.numerics.revolutions) + " rev, last " +
-                         fmt_g(base.numerics.average_revolutions) + " averaged").c_str());
+    std::snprintf(src, sizeof src, "the scene itself: %g mm grid, %s", s.numerics.cell_size_m * 1e3,
+                  s.numerics.end_time_s > 0
+                      ? (fmt_g(s.numerics.end_time_s) + " s").c_str()
+                      : (fmt_g(s.numerics.revolutions) + " rev, last " +
+                         fmt_g(s.numerics.average_revolutions) + " averaged").c_str());
     lad.reference_source = src;
   }
   const size_t first = spec.reference_dir.empty() ? 0 : 1;  // folder index of tasks[0]
-  for (size_t k = 0; k < tasks.size(); ++k)
-    tasks[k].row.output_dir = (fs::path(spec.out_dir) / "runs" / run_folder(k + first, tasks[k].row.name)).string();
-  lad.noise_key = spec.noise_key;
-  lad.noise_rel = spec.noise_rel;
-  if (!spec.noise_key.empty()) {
-    const size_t n_rows = tasks.size();
-    for (size_t k = 0; k < n_rows; ++k) {
-      Task t;
-      t.scene = perturbed(tasks[k].scene, spec.noise_key, spec.noise_rel);  // InputError
-      t.row.name = tasks[k].row.name + " (noise)";
-      t.row.output_dir = tasks[k].row.output_dir + "-noise";
-      t.noise_of = static_cast<long>(k);
-      tasks.push_back(std::move(t));
-    }
+  for (size_t k = 0; k < tasks.size(); ++k) {
+    Task& t = tasks[k];
+    t.row.output_dir = (fs::path(spec.out_dir) / "runs" / run_folder(k + first, t.row.name)).string();
+    t.run.rpm = t.scene.operation.rpm;  // a rung may set its own speed
+    t.run.output_dir = t.row.output_dir;
   }
-  ensure_writable_directory(spec.out_dir);
+  return tasks;
+}
 
-  // 2. Run, up to spec.jobs at a time; each run is independent (its own Scene and solver).
+/// The noise probe of each task (spec.noise_key multiplied by 1 + spec.noise_rel), appended.
+void add_noise_tasks(const LadderSpec& spec, std::vector<Task>& tasks) {
+  if (spec.noise_key.empty()) return;
+  const size_t n_rows = tasks.size();
+  for (size_t k = 0; k < n_rows; ++k) {
+    Task t = tasks[k];
+    const double value = perturbed_value(t.scene, spec.noise_key, spec.noise_rel);  // InputError
+    apply_parameter(t.scene, spec.noise_key, value, "--noise " + spec.noise_key);
+    t.run.parameters[spec.noise_key] = value;
+    t.row.name += " (noise)";
+    t.row.output_dir += "-noise";
+    t.run.output_dir = t.row.output_dir;
+    t.row.is_reference = false;
+    t.noise_of = static_cast<long>(k);
+    tasks.push_back(std::move(t));
+  }
+}
+
+/// One task's row: its earlier folder (--resume) or a new run of the model into its folder, read
+/// back from the folder's result.json like a resumed or a reference run. A failed run or an
+/// exception is a failed row with its reason.
+LadderRow run_task(const LadderSpec& spec, const ForwardModel& model, const Task& t) {
+  LadderRow row;
+  try {
+    if (spec.resume && same_run(t.row.output_dir, t.scene)) {
+      row = read_run_row(t.row.output_dir, "--resume " + t.row.output_dir);
+      row.reused = true;
+    } else {
+      std::error_code ec;
+      fs::remove_all(t.row.output_dir, ec);  // no stale files of an earlier ladder
+      model.evaluate_case(t.run, t.fidelity);
+      row = read_run_row(t.row.output_dir, t.row.output_dir);
+    }
+  } catch (const std::exception& e) {  // a failed rung stays in the table
+    row.status = "failed";
+    row.reason = e.what();
+  }
+  row.name = t.row.name;
+  row.is_reference = t.row.is_reference;
+  row.overrides = t.row.overrides;
+  row.output_dir = t.row.output_dir;
+  return row;
+}
+
+/// Runs every task, up to spec.jobs at a time (each run is independent: its own scene and
+/// solver), with a progress line per finished run; the rows in task order.
+std::vector<LadderRow> run_tasks(const LadderSpec& spec, const ForwardModel& model, const std::vector<Task>& tasks) {
   ProgressLine progress("fidelity", static_cast<double>(tasks.size()), "runs", 0.0);
   progress.set_enabled(spec.progress);
-  std::vector<LadderRow> done_rows(tasks.size());
+  std::vector<LadderRow> rows(tasks.size());
   std::atomic<size_t> next{0}, done{0};
   std::mutex last_mutex;
   std::string last_extra;
-  const auto t0 = std::chrono::steady_clock::now();
   auto worker = [&] {
     for (size_t k = next++; k < tasks.size(); k = next++) {
-      const Task& t = tasks[k];
-      LadderRow row;
-      try {
-        if (spec.resume && same_run(t.row.output_dir, t.scene)) {
-          row = read_run_row(t.row.output_dir, "--resume " + t.row.output_dir);
-          row.reused = true;
-        } else {
-          std::error_code ec;
-          fs::remove_all(t.row.output_dir, ec);  // no stale files of an earlier ladder
-          const RunResult r = run_transient(t.scene);
-          write_run_outputs(t.row.output_dir, t.scene, r);
-          row = row_from_run(r);
-        }
-      } catch (const std::exception& e) {  // a failed rung stays in the table
-        row.status = "failed";
-        row.reason = e.what();
-      }
-      row.name = t.row.name;
-      row.is_reference = t.row.is_reference;
-      row.overrides = t.row.overrides;
-      row.output_dir = t.row.output_dir;
-      std::string extra = row.name + ": " + row.status + ", " + fmt(row.wall_time_s, 1) + " s" +
+      LadderRow row = run_task(spec, model, tasks[k]);
+      const auto angle = row.angle_deg();
+      std::string extra = row.name + ": " + row.status + ", " + fmt(row.run.wall_time_s, 1) + " s" +
                           (row.reused ? " (reused)" : "");
-      if (row.angle_deg) extra += ", " + fmt(*row.angle_deg, 2) + " deg";
+      if (angle) extra += ", " + fmt(*angle, 2) + " deg";
       if (row.status != "ok") extra += " (" + row.reason + ")";
-      done_rows[k] = std::move(row);
+      rows[k] = std::move(row);
       const size_t n_done = ++done;
       if (n_done < tasks.size()) {
         progress.update(static_cast<double>(n_done), extra);
@@ -469,6 +484,39 @@ Ladder run_fidelity_ladder(const LadderSpec& spec) {
     for (auto& th : pool) th.join();
   }
   progress.finish(last_extra);
+  return rows;
+}
+
+}  // namespace
+
+Ladder run_fidelity_ladder(const LadderSpec& spec) {
+  const LadderBase base = ladder_base(spec);
+  Ladder lad;
+  lad.scene_file = spec.scene_file;
+  lad.rpm = base.scene.operation.rpm;
+  lad.sets = spec.sets;
+
+  // 1. Check everything before running anything: the reference folder, the rungs' scenes.
+  if (!spec.reference_dir.empty()) {
+    lad.reference = read_reference_run(spec.reference_dir);
+    const double ref_rpm = [&] {
+      std::ifstream in(fs::path(spec.reference_dir) / "result.json");
+      return nlohmann::json::parse(in).value("rpm", lad.rpm);
+    }();
+    if (std::abs(ref_rpm - lad.rpm) > 1e-9)
+      throw InputError("--reference " + spec.reference_dir + ": the reference ran at " + fmt_g(ref_rpm) +
+                       " rpm, the ladder runs at " + fmt_g(lad.rpm) + " rpm (--rpm or --set operation.rpm)");
+    lad.reference_source = spec.reference_dir;
+  }
+  std::vector<Task> tasks = rung_tasks(spec, base, lad);
+  lad.noise_key = spec.noise_key;
+  lad.noise_rel = spec.noise_rel;
+  add_noise_tasks(spec, tasks);
+  ensure_writable_directory(spec.out_dir);
+
+  // 2. Run.
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<LadderRow> done_rows = run_tasks(spec, *base.model, tasks);
   lad.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   // 3. The noise probes into their rows, then the table: reference first, then the rungs.
@@ -477,9 +525,9 @@ Ladder run_fidelity_ladder(const LadderSpec& spec) {
     LadderRow& row = done_rows[static_cast<size_t>(tasks[k].noise_of)];
     const LadderRow& probe = done_rows[k];
     row.noise_status = probe.status;
-    if (row.angle_deg && probe.angle_deg) row.noise_angle_deg = std::abs(*probe.angle_deg - *row.angle_deg);
+    if (row.angle_deg() && probe.angle_deg()) row.noise_angle_deg = std::abs(*probe.angle_deg() - *row.angle_deg());
     if (row.status == "ok" && probe.status == "ok")
-      row.noise_profile_rms_m_s = profile_rms_difference(probe.profile, row.profile);
+      row.noise_profile_rms_m_s = profile_rms_difference(probe.run.profile, row.run.profile);
   }
   std::vector<LadderRow> rows_only;
   for (size_t k = 0; k < tasks.size(); ++k)
@@ -509,11 +557,11 @@ bool write_ladder_outputs(const std::string& out_dir, const Ladder& lad) {
     for (const auto& r : lad.rows)
       o << csv_field(r.name) << ',' << (r.is_reference ? "reference" : "rung") << ','
         << csv_field(join(r.overrides, " ")) << ',' << r.status << ',' << csv_field(r.reason) << ','
-        << csv_field(r.mode) << ',' << csv_field(r.mode_reason) << ',' << fmt_g(r.wall_time_s) << ','
-        << r.cells << ',' << r.steps << ',' << csv_opt(r.angle_deg) << ',' << csv_opt(r.angle_error_deg) << ','
-        << csv_opt(r.profile_rms_m_s) << ',' << csv_opt(r.active_layer_m) << ','
+        << csv_field(r.run.mode) << ',' << csv_field(r.run.mode_reason) << ',' << fmt_g(r.run.wall_time_s)
+        << ',' << r.run.cells << ',' << r.run.steps << ',' << csv_opt(r.angle_deg()) << ','
+        << csv_opt(r.angle_error_deg) << ',' << csv_opt(r.profile_rms_m_s) << ',' << csv_opt(r.active_layer_m()) << ','
         << csv_opt(r.active_layer_error_m) << ',' << (r.pareto ? "true" : "false") << ','
-        << csv_field(r.steadiness) << ',' << (r.reused ? "true" : "false") << ',' << csv_field(r.output_dir)
+        << csv_field(r.run.steadiness) << ',' << (r.reused ? "true" : "false") << ',' << csv_field(r.output_dir)
         << ',' << csv_opt(r.noise_angle_deg) << ',' << csv_opt(r.noise_profile_rms_m_s) << ','
         << csv_field(r.noise_status) << '\n';
   });
@@ -528,11 +576,11 @@ bool write_ladder_outputs(const std::string& out_dir, const Ladder& lad) {
   j["reference"] = {{"source", lad.reference_source},
                     {"status", lad.reference.status},
                     {"reason", lad.reference.reason},
-                    {"angle_of_repose_deg", json_opt(lad.reference.angle_deg)},
-                    {"active_layer_m", json_opt(lad.reference.active_layer_m)},
-                    {"wall_time_s", lad.reference.wall_time_s},
-                    {"cells", lad.reference.cells},
-                    {"mode", lad.reference.mode}};
+                    {"angle_of_repose_deg", json_opt(lad.reference.angle_deg())},
+                    {"active_layer_m", json_opt(lad.reference.active_layer_m())},
+                    {"wall_time_s", lad.reference.run.wall_time_s},
+                    {"cells", lad.reference.run.cells},
+                    {"mode", lad.reference.run.mode}};
   j["definitions"] = {
       {"angle_error_deg", "|angle of repose of the rung - of the reference| [deg]"},
       {"profile_rms_m_s", "RMS of u_t(rung) - u_t(reference) on the reference's valid r/R points, the rung's "
@@ -550,16 +598,16 @@ bool write_ladder_outputs(const std::string& out_dir, const Ladder& lad) {
                     {"overrides", r.overrides},
                     {"status", r.status},
                     {"reason", r.reason},
-                    {"mode", r.mode},
-                    {"mode_reason", r.mode_reason},
-                    {"steadiness", r.steadiness},
-                    {"wall_time_s", r.wall_time_s},
-                    {"cells", r.cells},
-                    {"steps", r.steps},
-                    {"angle_of_repose_deg", json_opt(r.angle_deg)},
+                    {"mode", r.run.mode},
+                    {"mode_reason", r.run.mode_reason},
+                    {"steadiness", r.run.steadiness},
+                    {"wall_time_s", r.run.wall_time_s},
+                    {"cells", r.run.cells},
+                    {"steps", r.run.steps},
+                    {"angle_of_repose_deg", json_opt(r.angle_deg())},
                     {"angle_error_deg", json_opt(r.angle_error_deg)},
                     {"profile_rms_m_s", json_opt(r.profile_rms_m_s)},
-                    {"active_layer_m", json_opt(r.active_layer_m)},
+                    {"active_layer_m", json_opt(r.active_layer_m())},
                     {"active_layer_error_m", json_opt(r.active_layer_error_m)},
                     {"pareto", r.pareto},
                     {"reused", r.reused},
@@ -580,7 +628,7 @@ bool write_ladder_outputs(const std::string& out_dir, const Ladder& lad) {
   // nonzero error. Each point carries its number; the names are listed under the panels.
   std::vector<const LadderRow*> plotted;
   for (const auto& r : lad.rows)
-    if (r.angle_error_deg && r.profile_rms_m_s && r.wall_time_s > 0) plotted.push_back(&r);
+    if (r.angle_error_deg && r.profile_rms_m_s && r.run.wall_time_s > 0) plotted.push_back(&r);
   double floor_angle = std::numeric_limits<double>::infinity(), floor_rms = floor_angle;
   for (const LadderRow* rp : plotted) {
     const LadderRow& r = *rp;
@@ -596,7 +644,7 @@ bool write_ladder_outputs(const std::string& out_dir, const Ladder& lad) {
     std::string label = r.name;
     std::replace(label.begin(), label.end(), '\'', '"');
     names.push_back(label);
-    dat << fmt_g(r.wall_time_s) << ' ' << fmt_g(std::max(*r.angle_error_deg, floor_angle)) << ' '
+    dat << fmt_g(r.run.wall_time_s) << ' ' << fmt_g(std::max(*r.angle_error_deg, floor_angle)) << ' '
         << fmt_g(std::max(*r.profile_rms_m_s, floor_rms)) << ' ' << (r.pareto ? 1 : 0) << ' ' << names.size()
         << '\n';
   }
@@ -624,7 +672,7 @@ bool write_ladder_outputs(const std::string& out_dir, const Ladder& lad) {
     << (term == "pngcairo" ? " font 'Sans,10'" : "") << "\nset output " << gp_quote("ladder.png.tmp") << "\n";  // relative to the script
   std::string title = fs::path(lad.scene_file).stem().string() + ", " + fmt_g(lad.rpm) +
                       " rpm: fidelity ladder against the reference (" + lad.reference_source;
-  if (lad.reference.angle_deg) title += ", " + fmt(*lad.reference.angle_deg, 2) + " deg";
+  if (lad.reference.angle_deg()) title += ", " + fmt(*lad.reference.angle_deg(), 2) + " deg";
   title += "); filled = Pareto front (wall time, angle error, profile RMS)";
   for (int k = 0; k < n; ++k) {
     const double x = k < list_rows ? 0.06 : 0.53;
@@ -656,7 +704,7 @@ std::string ladder_markdown(const Ladder& lad) {
   std::vector<const LadderRow*> rows;
   for (const auto& r : lad.rows) rows.push_back(&r);
   std::stable_sort(rows.begin(), rows.end(),
-                   [](const LadderRow* a, const LadderRow* b) { return a->wall_time_s < b->wall_time_s; });
+                   [](const LadderRow* a, const LadderRow* b) { return a->run.wall_time_s < b->run.wall_time_s; });
   auto opt = [](const std::optional<double>& v, int prec, double scale = 1.0) {
     return v ? fmt(*v * scale, prec) : std::string("-");
   };
@@ -667,8 +715,8 @@ std::string ladder_markdown(const Ladder& lad) {
     << (noise ? " noise angle [deg] | noise profile RMS [m/s] |" : "") << "\n"
     << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |" << (noise ? " --- | --- |" : "") << "\n";
   for (const LadderRow* r : rows) {
-    o << "| " << r->name << " | " << r->status << " | " << (r->mode.empty() ? "-" : r->mode) << " | "
-      << fmt(r->wall_time_s, 1) << " | " << r->cells << " | " << opt(r->angle_deg, 2) << " | "
+    o << "| " << r->name << " | " << r->status << " | " << (r->run.mode.empty() ? "-" : r->run.mode) << " | "
+      << fmt(r->run.wall_time_s, 1) << " | " << r->run.cells << " | " << opt(r->angle_deg(), 2) << " | "
       << opt(r->angle_error_deg, 2) << " | " << opt(r->profile_rms_m_s, 4) << " | "
       << opt(r->active_layer_error_m, 2, 1e3) << " | " << (r->pareto ? "yes" : "") << " |";
     if (noise) o << " " << opt(r->noise_angle_deg, 3) << " | " << opt(r->noise_profile_rms_m_s, 4) << " |";

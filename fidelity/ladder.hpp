@@ -6,9 +6,10 @@
 ///
 ///  - Reference: the scene as it is (its own grid, its revolutions and averaging window) or an
 ///    existing `drumcal run` folder (its result.json).
-///  - Rung: the scene plus overrides ("key=value", as `--set` takes them), run by run_transient
-///    exactly as `drumcal run` runs it (a steady-mode rung reports the mode the run actually used
-///    and why, RunResult::mode and mode_reason).
+///  - Rung: the scene plus overrides ("key=value", as `--set` takes them), evaluated by the drum
+///    forward model (forward/drum_model.hpp) into its own `drumcal run` folder; its row is read
+///    back from that folder's result.json, as a resumed or a reference run's is (a steady-mode
+///    rung reports the mode the run actually used and why, CaseResult::mode and mode_reason).
 ///  - Errors of a rung against the reference:
 ///      angle error       |theta_rung - theta_ref| [deg] (dynamic angle of repose);
 ///      profile RMS       sqrt(mean_i (u_rung(x_i) - u_ref,i)^2) [m/s] over the reference's valid
@@ -30,6 +31,8 @@
 #include <string>
 #include <vector>
 
+#include "forward/forward_model.hpp"
+
 namespace drumcal {
 
 /// One rung: a name and its scene overrides ("key=value").
@@ -48,17 +51,11 @@ RungSpec parse_rung(const std::string& text);
 /// revolutions, Theta transport at 10 mm, and numerics.mode = steady at 10 and 5 mm.
 std::vector<RungSpec> default_ladder();
 
-/// A profile point as result.json stores it.
-struct LadderProfilePoint {
-  double r_over_R = 0.0;
-  double u_t = 0.0;  ///< [m/s]
-  bool valid = false;
-};
-
-/// RMS difference of a rung's profile from the reference's (definition above); nullopt when the
-/// rung has fewer than two valid points or no reference point falls in the rung's valid range.
-std::optional<double> profile_rms_difference(const std::vector<LadderProfilePoint>& rung,
-                                             const std::vector<LadderProfilePoint>& reference);
+/// RMS difference of a rung's profile from the reference's (definition above), both of valid
+/// points only (CaseResult::profile); nullopt when the rung has fewer than two points or no
+/// reference point falls in the rung's range.
+std::optional<double> profile_rms_difference(const std::vector<ProfileSample>& rung,
+                                             const std::vector<ProfileSample>& reference);
 
 /// Objectives of one row for the Pareto front (all minimised).
 struct ParetoPoint {
@@ -69,21 +66,23 @@ struct ParetoPoint {
 /// True for each eligible point that no other eligible point dominates.
 std::vector<bool> pareto_front(const std::vector<ParetoPoint>& points);
 
-/// One row of the ladder table.
+/// One row of the ladder table: the run's outputs and the ladder's own fields beside them.
 struct LadderRow {
   std::string name;
   bool is_reference = false;
   std::vector<std::string> overrides;   ///< the rung's own overrides (not the common --set ones)
-  std::string status = "failed";        ///< "ok" or "failed"
-  std::string reason;                   ///< why it failed, or why an output is missing
-  std::string mode, mode_reason;        ///< as the run reports them (RunResult::mode, mode_reason)
-  std::string steadiness;               ///< numerics.auto_steady note
   std::string output_dir;               ///< the rung's `drumcal run` folder
-  double wall_time_s = 0.0;             ///< the run's own wall time [s]
-  int cells = 0;
-  long steps = 0;
-  std::optional<double> angle_deg, active_layer_m;
-  std::vector<LadderProfilePoint> profile;
+  /// The run's outputs as its result.json states them, with CaseResult's meaning (ok: the run
+  /// finished with an angle of repose; wall_time_s: the run's own wall time [s]).
+  CaseResult run;
+  std::string status = "failed";        ///< result.json's status: "ok" when the run finished
+  std::string reason;                   ///< why it failed, or why an output is missing
+  std::optional<double> angle_deg() const {
+    return run.ok ? std::optional<double>(run.angle_of_repose_deg) : std::nullopt;
+  }
+  std::optional<double> active_layer_m() const {  ///< CaseResult: 0 when none was found
+    return run.active_layer_thickness_m > 0 ? std::optional<double>(run.active_layer_thickness_m) : std::nullopt;
+  }
   std::optional<double> angle_error_deg, profile_rms_m_s, active_layer_error_m;
   std::optional<double> noise_angle_deg, noise_profile_rms_m_s;  ///< noise probe (if on and both ran)
   std::string noise_status;             ///< the probe run's status ("" when the probe is off)

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <stdexcept>
 
+#include "core/run_output.hpp"
 #include "core/simulation.hpp"
 #include "scene/scene_io.hpp"
 #include "scene/schema.hpp"
@@ -41,12 +42,12 @@ class DrumModel final : public ForwardModel {
     const RunResult r = run_transient(s, ro);
     out.ok = r.ok && r.diagnostics.surface.ok;
     out.mode = r.mode;
-    out.reason = !r.ok ? r.reason : (r.diagnostics.surface.ok ? "" : r.diagnostics.reason);
     out.mode_reason = r.mode_reason;
     out.steadiness = r.steady_note;
+    out.reason = !r.ok ? r.reason : (r.diagnostics.surface.ok ? "" : r.diagnostics.reason);
     out.steps = r.steps;
-    if (out.ok) {
     out.cells = r.cells;
+    if (out.ok) {
       out.angle_of_repose_deg = r.diagnostics.surface.angle_deg;
       out.active_layer_thickness_m = r.diagnostics.active_layer.ok ? r.diagnostics.active_layer.thickness_m : 0.0;
       for (const auto& p : r.diagnostics.profile)
@@ -59,6 +60,7 @@ class DrumModel final : public ForwardModel {
       out.state = st;
     }
     out.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (!c.output_dir.empty()) write_run_outputs(c.output_dir, s, r);
     return out;
   }
 

@@ -44,6 +44,9 @@ struct Case {
   double rpm = 20.0;
   ParameterPoint parameters;
   std::shared_ptr<const SolverState> warm_start;  ///< may be null (cold start)
+  /// Non-empty: the model also writes its run folder here (the drum model: the folder of
+  /// `drumcal run`, result.json included, for the scene it ran). Models without one ignore it.
+  std::string output_dir;
 };
 
 /// The outputs of one forward evaluation of one speed: what the fit (inverse::CaseOutcome), the

@@ -148,12 +148,14 @@ TEST(SteadyMode, SteadyRouteMatchesTheTransientTimeAverageOnTheSameCoarseGrid) {
   EXPECT_LT(std::abs(rs.mass_error_rel), 1e-12);
   EXPECT_NEAR(rs.diagnostics.surface.angle_deg, rt.diagnostics.surface.angle_deg, 0.3);
 
-  std::vector<LadderProfilePoint> ps, pt;
+  std::vector<ProfileSample> ps, pt;
   double peak = 0.0;
-  for (const ProfilePoint& p : rs.diagnostics.profile) ps.push_back({p.r_over_R, p.u_t, p.valid});
+  for (const ProfilePoint& p : rs.diagnostics.profile)
+    if (p.valid) ps.push_back({p.r_over_R, p.u_t});
   for (const ProfilePoint& p : rt.diagnostics.profile) {
-    pt.push_back({p.r_over_R, p.u_t, p.valid});
-    if (p.valid) peak = std::max(peak, std::abs(p.u_t));
+    if (!p.valid) continue;
+    pt.push_back({p.r_over_R, p.u_t});
+    peak = std::max(peak, std::abs(p.u_t));
   }
   const std::optional<double> rms = profile_rms_difference(ps, pt);
   ASSERT_TRUE(rms.has_value());

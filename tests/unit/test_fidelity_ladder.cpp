@@ -1,17 +1,22 @@
 // The fidelity ladder's pure parts (fidelity/ladder.hpp): the Pareto front on hand-made
-// tables, the profile RMS difference, the --rung text and the default ladder.
+// tables, the profile RMS difference, a row read from result.json, the --rung text and the
+// default ladder.
 #include <gtest/gtest.h>
+
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <string>
 #include <vector>
 
 #include "fidelity/ladder.hpp"
 #include "common/input_error.hpp"
 
-using drumcal::LadderProfilePoint;
 using drumcal::ParetoPoint;
+using drumcal::ProfileSample;
 
 namespace {
 ParetoPoint P(double t, double a, double p) { return {true, t, a, p}; }
@@ -46,42 +51,75 @@ TEST(FidelityLadder, ParetoTiesIneligibleRowsAndSingleObjectiveDominance) {
 }
 
 TEST(FidelityLadder, ProfileRmsInterpolatesTheRungOnTheReferencePoints) {
-  // reference on r/R = 0, 0.25, ..., 1 with an invalid last point; rung on a coarser set where
-  // u = 2 r/R exactly (so linear interpolation is exact): reference u = 2 r/R + 0.1 -> RMS 0.1
-  std::vector<LadderProfilePoint> ref, rung;
-  for (int i = 0; i <= 4; ++i) ref.push_back({0.25 * i, 0.5 * i + 0.1, i < 4});
-  ref.back().u_t = 1e3;  // invalid: must not count
-  for (int i = 0; i <= 2; ++i) rung.push_back({0.5 * i, 1.0 * i, true});
+  // reference on r/R = 0, 0.25, ..., 0.75; rung on a coarser set where u = 2 r/R exactly (so
+  // linear interpolation is exact): reference u = 2 r/R + 0.1 -> RMS 0.1
+  std::vector<ProfileSample> ref, rung;
+  for (int i = 0; i <= 3; ++i) ref.push_back({0.25 * i, 0.5 * i + 0.1});
+  for (int i = 0; i <= 2; ++i) rung.push_back({0.5 * i, 1.0 * i});
   const auto rms = drumcal::profile_rms_difference(rung, ref);
   ASSERT_TRUE(rms.has_value());
   EXPECT_NEAR(*rms, 0.1, 1e-12);
   // against itself: exactly zero
   EXPECT_EQ(*drumcal::profile_rms_difference(ref, ref), 0.0);
-  // reference points outside the rung's valid range are skipped (no extrapolation)
-  std::vector<LadderProfilePoint> short_rung{{0.0, 0.0, true}, {0.25, 0.5, true}, {0.5, 99.0, false}};
+  // reference points outside the rung's range are skipped (no extrapolation)
+  const std::vector<ProfileSample> short_rung{{0.0, 0.0}, {0.25, 0.5}};
   EXPECT_NEAR(*drumcal::profile_rms_difference(short_rung, ref), 0.1, 1e-12);
-  // fewer than two valid rung points: undefined
-  EXPECT_FALSE(drumcal::profile_rms_difference({{0.0, 0.0, true}, {0.5, 1.0, false}}, ref).has_value());
+  // fewer than two rung points: undefined
+  EXPECT_FALSE(drumcal::profile_rms_difference({{0.0, 0.0}}, ref).has_value());
+}
+
+TEST(FidelityLadder, ARowReadFromResultJsonHasTheDrumModelsMeaning) {
+  // A finished run without an angle of repose: status ok, but CaseResult::ok false with the
+  // diagnostics' reason; its active layer kept; invalid profile points left out.
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("drumcal_ladder_row_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  std::ofstream(dir / "result.json") << R"({"status": "ok", "diagnostics_reason": "angle of repose: none",
+    "mode": "steady", "mode_reason": "converged", "rpm": 20, "angle_of_repose_deg": null,
+    "active_layer_thickness_m": 0.004, "wall_time_s": 1.5, "cells": 33, "steps": 7,
+    "profile": [{"r_over_R": 0.1, "u_t": -0.2, "valid": true}, {"r_over_R": 0.9, "u_t": 0.0, "valid": false}]})";
+  const drumcal::LadderRow row = drumcal::read_run_row(dir.string(), "test");
+  EXPECT_EQ(row.status, "ok");
+  EXPECT_EQ(row.reason, "angle of repose: none");
+  EXPECT_FALSE(row.run.ok);
+  EXPECT_EQ(row.run.reason, "angle of repose: none");
+  EXPECT_FALSE(row.angle_deg().has_value());
+  ASSERT_TRUE(row.active_layer_m().has_value());
+  EXPECT_EQ(*row.active_layer_m(), 0.004);
+  EXPECT_EQ(row.run.mode, "steady");
+  EXPECT_EQ(row.run.mode_reason, "converged");
+  EXPECT_EQ(row.run.rpm, 20.0);
+  EXPECT_EQ(row.run.cells, 33);
+  EXPECT_EQ(row.run.steps, 7);
+  EXPECT_EQ(row.run.wall_time_s, 1.5);
+  ASSERT_EQ(row.run.profile.size(), 1u);
+  EXPECT_EQ(row.run.profile[0].r_over_R, 0.1);
+  EXPECT_EQ(row.run.profile[0].u_t, -0.2);
+  // no angle: not a usable reference
+  EXPECT_THROW(drumcal::read_reference_run(dir.string()), drumcal::InputError);
+  std::filesystem::remove_all(dir);
 }
 
 TEST(FidelityLadder, EvaluateGivesTheReferenceZeroErrorAndLeavesFailedRowsOut) {
   drumcal::LadderRow ref, good, failed;
   ref.name = "reference";
   ref.status = "ok";
-  ref.wall_time_s = 100;
-  ref.angle_deg = 35.0;
-  ref.active_layer_m = 0.01;
-  ref.profile = {{0, -0.1, true}, {0.5, 0.0, true}, {1.0, 0.1, true}};
+  ref.run.ok = true;
+  ref.run.wall_time_s = 100;
+  ref.run.angle_of_repose_deg = 35.0;
+  ref.run.active_layer_thickness_m = 0.01;
+  ref.run.profile = {{0, -0.1}, {0.5, 0.0}, {1.0, 0.1}};
   good = ref;
   good.name = "coarse";
-  good.wall_time_s = 5;
-  good.angle_deg = 33.0;
-  good.active_layer_m = 0.012;
-  good.profile = {{0, -0.1, true}, {1.0, 0.2, true}};
+  good.run.wall_time_s = 5;
+  good.run.angle_of_repose_deg = 33.0;
+  good.run.active_layer_thickness_m = 0.012;
+  good.run.profile = {{0, -0.1}, {1.0, 0.2}};
   failed.name = "broken";
   failed.status = "failed";
   failed.reason = "t = 0 s: ...";
-  failed.wall_time_s = 0.01;
+  failed.run.wall_time_s = 0.01;
   std::vector<drumcal::LadderRow> rows{ref, good, failed};
   drumcal::evaluate_ladder(rows, ref);
   EXPECT_EQ(*rows[0].angle_error_deg, 0.0);
