@@ -1,22 +1,19 @@
 #include "fit_output.hpp"
 
-#include <unistd.h>
-
 #include <nlohmann/json.hpp>
 
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <limits>
 #include <map>
-#include <mutex>
 #include <sstream>
 
 #include "common/provenance.hpp"
 #include "fit_adequacy.hpp"
 #include "common/atomic_file.hpp"
+#include "common/gnuplot.hpp"
 #include "common/number_format.hpp"
 
 namespace drumcal::inverse {
@@ -72,17 +69,6 @@ std::vector<CurvePoint> best_curve(const FitResult& r) {
   return c;
 }
 
-std::string terminal() {
-  static std::once_flag once;
-  static std::string term;
-  std::call_once(once, [] {
-    term = std::system("gnuplot -e \"set terminal pngcairo\" >/dev/null 2>&1") == 0
-               ? "pngcairo size 900,600 enhanced font 'Sans,11'"
-               : "png size 900,600";
-  });
-  return term;
-}
-
 std::string replace_all(std::string s, const std::string& a, const std::string& b) {
   for (size_t p = s.find(a); p != std::string::npos; p = s.find(a, p + b.size())) s.replace(p, a.size(), b);
   return s;
@@ -91,41 +77,6 @@ std::string replace_all(std::string s, const std::string& a, const std::string& 
 std::string gp_escape(std::string s) { return replace_all(s, "\"", "'"); }
 
 }  // namespace
-
-bool run_gnuplot(const std::string& script, const std::string& png, std::string* warning) {
-  if (std::system("command -v gnuplot >/dev/null 2>&1") != 0) {
-    *warning = "gnuplot not found: skipped " + png;
-    return false;
-  }
-  const std::string tmp_png = png + ".tmp." + std::to_string(::getpid()) + ".png";
-  const std::string tmp_gp = png + ".tmp." + std::to_string(::getpid()) + ".gp";
-  std::string s = replace_all(script, "@TERMINAL@", terminal());
-  s = replace_all(s, "@OUTPUT@", "\"" + tmp_png + "\"");
-  {
-    std::ofstream f(tmp_gp);
-    f << s;
-    if (!f) {
-      *warning = "cannot write gnuplot script " + tmp_gp;
-      return false;
-    }
-  }
-  const std::string cmd = "gnuplot \"" + tmp_gp + "\" >/dev/null 2>&1";
-  const int rc = std::system(cmd.c_str());
-  std::error_code ec;
-  fs::remove(tmp_gp, ec);
-  if (rc != 0 || !fs::exists(tmp_png)) {
-    fs::remove(tmp_png, ec);
-    *warning = "gnuplot failed: skipped " + png;
-    return false;
-  }
-  fs::rename(tmp_png, png, ec);
-  if (ec) {
-    *warning = "cannot rename " + tmp_png + " to " + png + ": " + ec.message();
-    fs::remove(tmp_png, ec);
-    return false;
-  }
-  return true;
-}
 
 // Over 120 lines: one fit.json document written section by section.
 std::string fit_json_text(const FitResult& r, const FitSpec& spec, const Targets& targets) {
@@ -309,8 +260,9 @@ std::string history_csv_row(const PointEvaluation& e) {
      << (e.ok ? "ok" : "failed") << "," << (e.ok ? g(e.misfit, 10) : "");
   for (double x : e.x) os << "," << g(x, 10);
   for (const auto& c : e.cases) {
-    os << "," << (c.ok ? g(c.angle_deg, 8) : "") << "," << (c.ok ? g(c.active_layer_m, 8) : "")
-       << "," << (c.ok ? 1 : 0) << "," << g(c.wall_time_s, 4) << "," << (c.warm_started ? 1 : 0)
+    const CaseResult& r = *c.result;
+    os << "," << (r.ok ? g(r.angle_of_repose_deg, 8) : "") << "," << (r.ok ? g(r.active_layer_thickness_m, 8) : "")
+       << "," << (r.ok ? 1 : 0) << "," << g(r.wall_time_s, 4) << "," << (c.warm_started ? 1 : 0)
        << "," << c.extrapolated_profile_points;
   }
   os << "," << csv_quote(e.reason) << "\n";
@@ -350,7 +302,7 @@ void write_fit_outputs(const std::string& dir, const FitResult& r, const FitSpec
   write_text_atomically((fs::path(dir) / "history.csv").string(), history_csv_text(r, spec));
   std::string w;
   auto plot = [&](const std::string& name, const std::string& script) {
-    if (!run_gnuplot(script, (fs::path(dir) / name).string(), &w)) warnings->push_back(w);
+    if (!render_png(script, (fs::path(dir) / name).string(), &w)) warnings->push_back(w);
   };
   const std::string title = gp_escape(spec.title.empty() ? spec.file : spec.title);
 
@@ -383,8 +335,9 @@ void write_fit_outputs(const std::string& dir, const FitResult& r, const FitSpec
   for (size_t s = 0; s < spec.speeds.size(); ++s) {
     const SpeedTarget& st = targets.at(spec.speeds[s], spec.file);
     ang << spec.speeds[s] << " " << st.angle_deg << " " << st.angle_sigma_deg << " "
-        << (r.best && r.best->cases[s].ok ? g(r.best->cases[s].angle_deg, 8) : "NaN") << " "
-        << (r.start && r.start->cases[s].ok ? g(r.start->cases[s].angle_deg, 8) : "NaN") << "\n";
+        << (r.best && r.best->cases[s].result->ok ? g(r.best->cases[s].result->angle_of_repose_deg, 8) : "NaN") << " "
+        << (r.start && r.start->cases[s].result->ok ? g(r.start->cases[s].result->angle_of_repose_deg, 8) : "NaN")
+        << "\n";
   }
   plot("angle_fit.png",
        "$a << EOD\n" + ang.str() + "EOD\nset terminal @TERMINAL@\nset output @OUTPUT@\nset grid\n"
@@ -401,11 +354,11 @@ void write_fit_outputs(const std::string& dir, const FitResult& r, const FitSpec
     std::ostringstream tg, fit, start;
     for (const auto& p : st.profile) tg << p.r_over_R << " " << p.u_t << " " << p.sigma << "\n";
     auto dump = [](std::ostringstream& o, const Engine::EvalPtr& e, size_t k) {
-      if (!e || !e->cases[k].ok) {
+      if (!e || !e->cases[k].result->ok) {
         o << "NaN NaN\n";
         return;
       }
-      for (const auto& p : e->cases[k].profile) o << p.r_over_R << " " << g(p.u_t, 8) << "\n";
+      for (const auto& p : e->cases[k].result->profile) o << p.r_over_R << " " << g(p.u_t, 8) << "\n";
     };
     dump(fit, r.best, s);
     dump(start, r.start, s);
@@ -561,10 +514,10 @@ void write_compare_outputs(const std::string& dir, const std::vector<CompareEntr
             "set xlabel 'wall time [s]'\nplot " + plots_t + "\n";
   {
     std::string w2;
-    if (!run_gnuplot(script_n, (fs::path(dir) / "compare_points.png").string(), &w2)) warnings->push_back(w2);
+    if (!render_png(script_n, (fs::path(dir) / "compare_points.png").string(), &w2)) warnings->push_back(w2);
   }
   std::string w;
-  if (!run_gnuplot(script, (fs::path(dir) / "compare.png").string(), &w)) warnings->push_back(w);
+  if (!render_png(script, (fs::path(dir) / "compare.png").string(), &w)) warnings->push_back(w);
 }
 
 }  // namespace drumcal::inverse
