@@ -44,19 +44,21 @@ std::vector<CellClosures> Residual::closures(const Eigen::VectorXd& x) const {
     const double trD = dxx + dyy, DD = dxx * dxx + dyy * dyy + 2 * dxy * dxy;
     // Algebraic Theta (the scene's form and regularisations, as the segregated step composes
     // them, without its under-relaxation): no gas phase in this residual, so K_sg = 0.
+    // Floor and cap are smooth (coupled_cap_width; sharp at 0, as the segregated step).
     const double th_eq =
         a > reg.theta_dilute_alpha
-            ? ktgf::theta_dilute_cutoff(
-                  a, reg.theta_dilute_alpha, reg.theta_dilute_blend,
-                  ktgf::theta_floored(ktgf::theta_algebraic(a, rho, dp, e, k.g0, 0.0, DD, trD), reg.theta_min_m2s2),
-                  reg.theta_min_m2s2)
+            ? ktgf::theta_dilute_cutoff(a, reg.theta_dilute_alpha, reg.theta_dilute_blend,
+                                        smooth_floor(ktgf::theta_algebraic(a, rho, dp, e, k.g0, 0.0, DD, trD),
+                                                     reg.theta_min_m2s2, reg.coupled_cap_width),
+                                        reg.theta_min_m2s2)
             : reg.theta_min_m2s2;
-    k.theta = std::min(th_eq, reg.theta_max_m2s2);
+    k.theta = smooth_cap(th_eq, reg.theta_max_m2s2, reg.coupled_cap_width);
     const ktgf::ValueSlope pl =
         ktgf::plastic_pressure(a, reg.plastic_pressure_pa, reg.plastic_onset, amax, reg.plastic_exponent);
     k.p_kin = ktgf::solids_pressure(a, rho, e, k.g0, k.theta) + pl.value;
     const double c_kin = ktgf::dsolids_pressure_dalpha(a, rho, e, k.g0, g0.slope, k.theta) + pl.slope;
-    const FrictionalStress fr = d_.friction().evaluate({a, k.p_kin, i2d_planar(dxx, dyy, dxy)});
+    FrictionalStress fr = d_.friction().evaluate({a, k.p_kin, i2d_planar(dxx, dyy, dxy)});
+    if (reg.coupled_cap_width > 0.0) fr.mu_fr = smooth_cap(fr.mu_fr, reg.mu_fr_max_pas, reg.coupled_cap_width);
     k.p_fr = fr.p_fr;
     k.p_s = k.p_kin + fr.p_fr;
     k.c_s = c_kin + fr.dp_fr_dalpha;

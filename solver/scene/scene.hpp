@@ -135,6 +135,7 @@ struct RegularisationSpec {
   double coupled_settling_ms = 0.0;         ///< v_t of the dilute cells' target velocity [m s-1]
   double coupled_upwind_width_ms = 1e-3;    ///< u_w of the smooth upwind sign U / sqrt(U^2 + u_w^2) [m s-1]
   double coupled_rhie_chow = 0.0;           ///< factor c of the solids-pressure momentum-interpolation flux (0 = off) [-]
+  double coupled_cap_width = 0.05;          ///< w of the smooth caps and floors (mu_fr cap, Theta floor and cap): p-norms, n = 1 / w [-]
 };
 
 struct NumericsSpec {

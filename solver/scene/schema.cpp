@@ -351,6 +351,10 @@ std::vector<KeyInfo> build_keys() {
                         DRUMCAL_MEMBER(numerics.regularisation.coupled_upwind_width_ms), "m s-1", nonnegative,
                         "coupled step: width u_w of the smooth upwind sign U/sqrt(U^2 + u_w^2) of alpha_s "
                         "in the continuity flux; 0 = first-order upwind, -> inf central"));
+  k.push_back(float_key("numerics.regularisation.coupled_cap_width",
+                        DRUMCAL_MEMBER(numerics.regularisation.coupled_cap_width), "-", Range{0.0, false, 1.0, true},
+                        "coupled step: width w of the smooth caps and floors (frictional viscosity cap, algebraic "
+                        "Theta floor and cap), p-norms with n = 1/w: (x^-n + c^-n)^(-1/n); 0 = sharp min/max"));
   k.push_back(float_key("numerics.regularisation.coupled_rhie_chow",
                         DRUMCAL_MEMBER(numerics.regularisation.coupled_rhie_chow), "-", nonnegative,
                         "coupled step: factor c of the solids-pressure momentum-interpolation flux "

@@ -131,6 +131,7 @@ struct ContinuedCase {
   Scene scene;
   DrumMesh mesh;
   Eigen::VectorXd x;
+  Eigen::VectorXd x_no_slip;  ///< the no-slip steady state the continuation started from
   double volume = 0;
   MarchReport march;
   ContinuationReport continuation;
@@ -151,7 +152,7 @@ NewtonReport steady_newton(const Scene& scene, const DrumMesh& mesh, double volu
 const ContinuedCase& case06_by_continuation() {
   static const ContinuedCase out = [] {
     const Scene scene = part_filled_scene({});
-    ContinuedCase c{scene, DrumMesh::build(scene.drum.radius(), scene.numerics.cell_size_m), {}, 0, {}, {}, 0, 0};
+    ContinuedCase c{scene, DrumMesh::build(scene.drum.radius(), scene.numerics.cell_size_m), {}, {}, 0, {}, {}, 0, 0};
     DiscretisationOptions o0;
     o0.wall_homotopy = 0.0;
     const Discretisation d0(c.scene, c.mesh, o0);
@@ -164,6 +165,7 @@ const ContinuedCase& case06_by_continuation() {
                 c.march.converged ? "converged" : c.march.reason.c_str(), c.march.steps, c.march.rejected_steps,
                 c.march_s, angle_of(c.scene, c.mesh, c.x));
     if (!c.march.converged) return c;
+    c.x_no_slip = c.x;
     auto solve = [&](double s, Eigen::VectorXd& xs) {
       const NewtonReport rep = steady_newton(c.scene, c.mesh, c.volume, s, xs);
       std::printf("[coupled continuation] s = %.5f: %s in %d iterations, residual %.2e, angle %.2f deg\n", s,
@@ -252,5 +254,77 @@ TEST(CoupledPartFilled, TheSteadyStateIsSmoothInTheFittedParameters) {
                 100 * std::abs(t2 - t3) / std::max(std::abs(t3), 1e-12));
     EXPECT_LT(std::abs(tiny), 1e-3) << name;
     EXPECT_LE(std::abs(t2 - t3), 0.05 * std::abs(t3)) << name;
+  }
+}
+
+TEST(CoupledPartFilled, GridSequencingCarriesCaseSixToFinerGrids) {
+  // The 10 mm no-slip steady state, interpolated onto the next grid (h / 2) and volume-scaled to
+  // that grid's solids volume, is solved there with the no-slip wall (steady Newton, or time
+  // marching from it where Newton alone does not converge), then continued in the wall
+  // homotopy to case 06's wall, as on the coarse grid. DRUMCAL_COUPLED_LEVELS (default 1) sets
+  // how many halvings.
+  const ContinuedCase& c = case06_by_continuation();
+  ASSERT_TRUE(c.continuation.converged) << c.continuation.reason;
+  const int levels = std::getenv("DRUMCAL_COUPLED_LEVELS") ? std::atoi(std::getenv("DRUMCAL_COUPLED_LEVELS")) : 1;
+  DrumMesh coarse = c.mesh;
+  Eigen::VectorXd xc = c.x_no_slip;
+  double h = c.scene.numerics.cell_size_m;
+  std::printf("[coupled grid sequencing] h = %.5f m: %d cells, angle %.3f deg\n", h, coarse.num_cells(),
+              angle_of(c.scene, coarse, c.x));
+  for (int level = 1; level <= levels; ++level) {
+    h *= 0.5;
+    Scene scene = c.scene;
+    scene.numerics.cell_size_m = h;
+    const DrumMesh fine = DrumMesh::build(scene.drum.radius(), h);
+    const int nc = coarse.num_cells(), nf = fine.num_cells();
+    Eigen::VectorXd a(nc), ux(nc), uy(nc);
+    for (int cell = 0; cell < nc; ++cell) {
+      a[cell] = xc[kVars * cell];
+      ux[cell] = xc[kVars * cell + 1];
+      uy[cell] = xc[kVars * cell + 2];
+    }
+    Eigen::VectorXd x(kVars * nf);
+    for (int cell = 0; cell < nf; ++cell) {
+      const Eigen::Vector2d p = fine.centroid(cell);
+      x[kVars * cell] = coarse.interpolate(a, p);
+      x[kVars * cell + 1] = coarse.interpolate(ux, p);
+      x[kVars * cell + 2] = coarse.interpolate(uy, p);
+    }
+    DiscretisationOptions no_slip;
+    no_slip.wall_homotopy = 0.0;
+    const Discretisation d(scene, fine, no_slip);
+    const double volume = solids_volume(fine, lithostatic_start(scene, d));
+    x.reshaped(kVars, nf).row(0) *= volume / solids_volume(fine, x);
+    const auto t0 = std::chrono::steady_clock::now();
+    Eigen::VectorXd xn = x;
+    NewtonReport n = steady_newton(scene, fine, volume, 0.0, xn);
+    std::string route = "steady Newton";
+    if (!n.converged) {
+      route = "time marching (Newton alone: " + n.reason + ")";
+      xn = x;
+      const MarchReport m = march_to_steady(Residual(d, volume), xn, MarchOptions{});
+      n = m.steady;
+      n.converged = m.converged;
+      if (!m.converged) n.reason = m.reason;
+      route += ", " + std::to_string(m.steps) + " steps";
+    }
+    const double t_ns = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::printf("[coupled grid sequencing] h = %.5f m: %d cells, no-slip %s by %s, %.1f s, angle %.3f deg\n", h, nf,
+                n.converged ? "converged" : n.reason.c_str(), route.c_str(), t_ns,
+                n.converged ? angle_of(scene, fine, xn) : NAN);
+    std::fflush(stdout);
+    ASSERT_TRUE(n.converged) << n.reason;
+    const Eigen::VectorXd x_ns = xn;
+    auto solve = [&](double s, Eigen::VectorXd& xs) { return steady_newton(scene, fine, volume, s, xs); };
+    const ContinuationReport cr = continue_in_parameter(solve, xn, ContinuationOptions{});
+    const double t_all = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::printf("[coupled grid sequencing] h = %.5f m: case 06 wall %s, %zu steps (%d failed), %d Newton iterations, "
+                "%.1f s in all (Jacobians %.1f s, LU %.1f s), angle %.3f deg\n", h,
+                cr.converged ? "reached" : cr.reason.c_str(), cr.s.size(), cr.failed_steps, cr.newton_iterations, t_all,
+                cr.jacobian_s, cr.factorisation_s, cr.converged ? angle_of(scene, fine, xn) : NAN);
+    std::fflush(stdout);
+    ASSERT_TRUE(cr.converged) << cr.reason;
+    coarse = fine;
+    xc = x_ns;
   }
 }

@@ -421,6 +421,25 @@ TEST(CoupledStep, SmoothSwitchesApproachTheirSharpLimits) {
   }
   EXPECT_NEAR(smooth_upwind_alpha(aP, aN, w, smooth_upwind_sign(0.1, 1e6)), w * aP + (1 - w) * aN, 1e-7);
   EXPECT_EQ(smooth_upwind_alpha(aP, aN, w, smooth_upwind_sign(0.1, 0.0)), aP);
+  // Smooth cap and floor (p-norms, n = 1 / w): 2^-w c and 2^w f at the bound, within a relative
+  // (x / c)^n / n of x far below the cap (so Theta ~ 1e-8 under a 0.1 cap is not shifted), the
+  // bound far beyond it, never on the wrong side of the sharp form, and min / max at w = 0.
+  for (double wc : {0.1, 0.05, 0.01}) {
+    EXPECT_NEAR(smooth_cap(1e4, 1e4, wc), std::pow(2.0, -wc) * 1e4, 1e-9 * 1e4);
+    EXPECT_NEAR(smooth_floor(1e-8, 1e-8, wc), std::pow(2.0, wc) * 1e-8, 1e-9 * 1e-8);
+    EXPECT_NEAR(smooth_cap(1e-8, 0.1, wc), 1e-8, 1e-12 * 1e-8);
+    EXPECT_NEAR(smooth_cap(0.05, 0.1, wc), 0.05, 0.05 * std::pow(0.5, 1.0 / wc) * wc * 1.01);
+    EXPECT_NEAR(smooth_cap(1e8, 1e4, wc), 1e4, 1e-12 * 1e4);
+    EXPECT_NEAR(smooth_floor(0.02, 1e-8, wc), 0.02, 1e-12 * 0.02);
+    for (double xv : {1e-9, 1e-6, 1e-2, 0.09, 0.1, 0.11, 10.0}) {
+      EXPECT_LE(smooth_cap(xv, 0.1, wc), std::min(xv, 0.1)) << xv;
+      EXPECT_GE(smooth_floor(xv, 1e-8, wc), std::max(xv, 1e-8)) << xv;
+    }
+  }
+  EXPECT_EQ(smooth_cap(2e4, 1e4, 0.0), 1e4);
+  EXPECT_EQ(smooth_cap(5e3, 1e4, 0.0), 5e3);
+  EXPECT_EQ(smooth_floor(0.0, 1e-8, 0.0), 1e-8);
+  EXPECT_EQ(smooth_floor(0.02, 1e-8, 0.0), 0.02);
 }
 
 TEST(CoupledStep, EmptyCellsTakeTheDiluteConditionAndTheJacobianIsRegular) {
