@@ -85,7 +85,7 @@ fuzz_one() {
   set +e
   # -max_len 8192 covers the largest seed; a case slower than TIMEOUT or above 2 GB counts as a
   # finding. Exit status non-zero on a finding.
-  local common=(-max_len=8192 -timeout="$timeout_s" -rss_limit_mb=2048 -artifact_prefix="$crashes/"
+  local common=(-max_len=8192 -timeout="$timeout_s" -report_slow_units="$timeout_s" -rss_limit_mb=2048 -artifact_prefix="$crashes/"
                 -print_final_stats=1 -dict="$here/fuzz/drumcal.dict" "$corpus" "$seeds")
   local cpu=? stop=""
   if [ "$budget" = wall ]; then
@@ -116,7 +116,8 @@ fuzz_one() {
   rm -rf "$work" "$log.driver"
   execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | tail -1 | grep -o '[0-9]*$' || true)
   cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 | grep -o '[0-9]*$' || true)
-  n_crash=$(find "$crashes" -type f | wc -l)
+  # slow-unit-* files are libFuzzer's notes of inputs slower than -report_slow_units, not findings.
+  n_crash=$(find "$crashes" -type f ! -name 'slow-unit-*' | wc -l)
   found=0
   [ "$rc" -ne 0 ] || [ "$n_crash" -gt 0 ] && found=1
   if [ "$budget" = wall ]; then
