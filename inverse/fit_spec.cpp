@@ -381,13 +381,8 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
 }
 
 FitSpec load_fit_spec(const std::string& path) {
-  if (const std::string why = input_file_problem(path); !why.empty())
-    throw InputError(input_location(path, 0, "") + ": cannot open fit specification: " + why);
-  std::ifstream in(path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  const fs::path base = fs::path(path).parent_path();
-  FitSpec s = parse_fit_spec(ss.str(), path, base.empty() ? "." : base.string());
+  const std::string text = read_input_file(path, input_location(path, 0, "") + ": cannot open fit specification");
+  FitSpec s = parse_fit_spec(text, path, input_base_dir(path));
   // The files it names exist (checked here, not in parse_fit_spec, which reads text only).
   if (std::string why; !s.base_scene.empty() && !(why = input_file_problem(s.base_scene)).empty())
     throw_input_error(path, s.base_scene_line, "model.base_scene",

@@ -345,19 +345,15 @@ Targets parse_targets(const std::string& text, const std::string& file,
 }
 
 Targets load_targets(const std::string& path) {
-  if (const std::string why = input_file_problem(path); !why.empty())
-    throw InputError(input_location(path, 0, "") + ": cannot open targets file: " + why);
-  std::ifstream in(path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  const fs::path base = fs::path(path).parent_path();
-  Targets t = parse_targets(ss.str(), path, base.empty() ? "." : base.string());
+  const std::string text = read_input_file(path, input_location(path, 0, "") + ": cannot open targets file");
+  const std::string base = input_base_dir(path);
+  Targets t = parse_targets(text, path, base);
   std::vector<TargetFile> hashed = t.provenance.files;
   if (!t.provenance.details.empty()) hashed.push_back({t.provenance.details, t.provenance.details_sha256});
   for (const auto& f : hashed) {
     if (f.sha256.empty()) continue;
     fs::path p(f.file);
-    if (p.is_relative()) p = (base.empty() ? fs::path(".") : base) / p;
+    if (p.is_relative()) p = fs::path(base) / p;
     std::error_code ec;
     if (!fs::exists(p, ec)) {
       t.warnings.push_back(path + ": provenance file '" + f.file + "' not found at " + p.string() +

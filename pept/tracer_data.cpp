@@ -61,12 +61,7 @@ double DrumHeader::omega() const {
 }
 
 DrumHeader read_drum_header(const std::string& path) {
-  if (const std::string why = input_file_problem(path); !why.empty())
-    throw InputError(input_location(path, 0, "") + ": cannot open drum header: " + why);
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return parse_drum_header(ss.str(), path);
+  return parse_drum_header(read_input_file(path, input_location(path, 0, "") + ": cannot open drum header"), path);
 }
 
 DrumHeader parse_drum_header(const std::string& text, const std::string& path) {

@@ -478,15 +478,6 @@ void parse_targets(const Reader& r, const toml::table& root, StudySpec& s) {
   }
 }
 
-std::string read_text(const std::string& path, const std::string& what) {
-  if (const std::string why = input_file_problem(path); !why.empty())
-    throw InputError(path + ": cannot read " + what + ": " + why);
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
 std::uint64_t fnv1a(const std::string& s, std::uint64_t h = 1469598103934665603ULL) {
   for (unsigned char c : s) {
     h ^= c;
@@ -586,13 +577,8 @@ StudySpec parse_study(const std::string& text, const std::string& file, const st
 }
 
 StudySpec load_study(const std::string& path) {
-  if (const std::string why = input_file_problem(path); !why.empty())
-    throw InputError(path + ": cannot read the study file: " + why);
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  const std::string dir = fs::path(path).parent_path().string();
-  StudySpec s = parse_study(ss.str(), path, dir);
+  const std::string text = read_input_file(path, path + ": cannot read the study file");
+  StudySpec s = parse_study(text, path, fs::path(path).parent_path().string());
   // The files it names exist (checked here; parse_study reads text only).
   if (std::string why; s.model == ModelKind::kDrum && !(why = input_file_problem(s.base_scene)).empty())
     throw_input_error(path, s.base_scene_line, "model.base_scene",
@@ -804,7 +790,7 @@ std::vector<TargetPoint> load_target_points(const StudySpec& spec) {
   if (spec.targets_file.empty()) return out;
   // Read only what the plot needs from the inverse/ targets format: [[speed]] tables with rpm,
   // angle_of_repose_deg and angle_sigma_deg. Everything else in the file is left to inverse/.
-  const std::string text = read_text(spec.targets_file, "the targets file");
+  const std::string text = read_input_file(spec.targets_file, spec.targets_file + ": cannot read the targets file");
   const toml::table root = parse_toml_input(text, spec.targets_file);
   const toml::array* a = root["speed"].as_array();
   if (!a)
