@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <sstream>
 #include <string>
 
 namespace drumcal {
@@ -17,6 +18,15 @@ inline std::string format_g_or_empty(double v, int digits) {
   char buf[64];
   std::snprintf(buf, sizeof buf, "%.*g", digits, v);
   return buf;
+}
+
+/// v as a stream prints it with `digits` significant digits (shortest of fixed and scientific,
+/// no trailing zeros: "0.5", "1e+20", "nan"): the form of numbers in messages.
+inline std::string format_significant(double v, int digits) {
+  std::ostringstream os;
+  os.precision(digits);
+  os << v;
+  return os.str();
 }
 
 /// v as a JSON number; null when v is not finite (JSON has no nan or inf).

@@ -8,17 +8,13 @@
 #include <sstream>
 
 #include "common/input_error.hpp"
+#include "common/number_format.hpp"
 
 namespace drumcal::inverse {
 
 namespace {
 
-std::string fmt(double v, int prec = 6) {
-  std::ostringstream os;
-  os.precision(prec);
-  os << v;
-  return os.str();
-}
+std::string fmt(double v, int prec = 6) { return format_significant(v, prec); }
 
 /// Linear interpolation of the simulated profile at r (profile sorted by r_over_R). Within
 /// kProfileExtrapolation (in r/R) outside the simulated range the nearest end value is used

@@ -12,18 +12,14 @@
 #include <sstream>
 #include <thread>
 
+#include "common/number_format.hpp"
 #include "common/progress.hpp"
 
 namespace drumcal::inverse {
 
 namespace {
 
-std::string fmt(double v, int prec = 3) {
-  std::ostringstream os;
-  os.precision(prec);
-  os << v;
-  return os.str();
-}
+std::string fmt(double v, int prec = 3) { return format_significant(v, prec); }
 
 }  // namespace
 

@@ -9,6 +9,7 @@
 
 #include "common/sha256.hpp"
 #include "common/input_error.hpp"
+#include "common/number_format.hpp"
 #include "common/toml_input.hpp"
 #include "common/input_file.hpp"
 
@@ -59,12 +60,7 @@ std::string get_string(const toml::table& t, const std::string& key, const std::
 }
 
 /// Shortest text of a number for messages ("-0.5", not std::to_string's "-0.500000").
-std::string num(double v) {
-  std::ostringstream os;
-  os.precision(10);
-  os << v;
-  return os.str();
-}
+std::string num(double v) { return format_significant(v, 10); }
 
 /// The node `key` of `root` as a table (nullptr when absent); an error naming it otherwise.
 const toml::table* optional_table(const toml::table& root, const std::string& key,

@@ -14,6 +14,7 @@
 #include "common/provenance.hpp"
 #include "common/sha256.hpp"
 #include "common/input_error.hpp"
+#include "common/number_format.hpp"
 
 namespace drumcal::pept {
 namespace {
@@ -38,11 +39,7 @@ std::string toml_string(const std::string& s) {
   return o + "\"";
 }
 
-std::string num(double v, int prec = 6) {
-  std::ostringstream os;
-  os << std::setprecision(prec) << v;
-  return os.str();
-}
+std::string num(double v, int prec = 6) { return format_significant(v, prec); }
 
 /// Half the width of the central 68.27 % interval (the 15.87 and 84.13 percentiles, linear
 /// interpolation): the standard deviation for a normal distribution, but not inflated by the few
