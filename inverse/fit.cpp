@@ -294,28 +294,24 @@ FitResult run_fit(const FitSpec& spec_in, const Targets& targets, const ForwardM
   auto worker = [&] {
     for (size_t k = next++; k < starts.size(); k = next++) {
       const std::string stage = opt.name + " start " + std::to_string(k);
+      // The record of a start that was not optimised: it ends at its start point.
+      auto not_run = [&](double misfit, const std::string& status, const std::string& message) {
+        LocalRun r = local_run_from(opt.name, stage, starts[k]);
+        r.u = starts[k];
+        r.misfit = misfit;
+        r.status = status;
+        r.message = message;
+        return r;
+      };
       if (const auto stop = engine.stop_request(); stop.requested()) {
-        // Stopped before this start's run began: it keeps its start point.
-        LocalRun r;
-        r.optimizer = opt.name;
-        r.stage = stage;
-        r.u0 = r.u = starts[k];
-        r.misfit = start_evals[k]->misfit;
-        r.status = stop.status;
-        r.message = stop.message + "; this start was not run";
-        res.runs[k] = r;
+        // Stopped before this start's run began.
+        res.runs[k] = not_run(start_evals[k]->misfit, stop.status, stop.message + "; this start was not run");
         continue;
       }
       if (!start_evals[k]->ok && !global) {
         // A local optimiser cannot start from a failed point: record and move on.
-        LocalRun r;
-        r.optimizer = opt.name;
-        r.stage = stage;
-        r.u0 = r.u = starts[k];
-        r.misfit = std::numeric_limits<double>::infinity();
-        r.status = "failed";
-        r.message = "start point failed: " + start_evals[k]->reason;
-        res.runs[k] = r;
+        res.runs[k] = not_run(std::numeric_limits<double>::infinity(), "failed",
+                              "start point failed: " + start_evals[k]->reason);
         continue;
       }
       try {
@@ -323,14 +319,7 @@ FitResult run_fit(const FitSpec& spec_in, const Targets& targets, const ForwardM
                           ? run_ceres(engine, starts[k], opt, budget, stage, per_run_threads)
                           : run_nlopt(engine, starts[k], opt, budget, stage, per_run_threads);
       } catch (const std::exception& e) {  // an optimiser error is a failed run, not a crash
-        LocalRun r;
-        r.optimizer = opt.name;
-        r.stage = stage;
-        r.u0 = r.u = starts[k];
-        r.misfit = std::numeric_limits<double>::infinity();
-        r.status = "failed";
-        r.message = e.what();
-        res.runs[k] = r;
+        res.runs[k] = not_run(std::numeric_limits<double>::infinity(), "failed", e.what());
       }
     }
   };

@@ -110,10 +110,7 @@ class FixedLinearCost final : public ceres::CostFunction {
 
 LocalRun run_ceres(Engine& engine, const std::vector<double>& u0, const OptimizerOptions& opt,
                    long budget, const std::string& stage, int threads) {
-  LocalRun run;
-  run.optimizer = opt.name;
-  run.stage = stage;
-  run.u0 = u0;
+  LocalRun run = local_run_from(opt.name, stage, u0);
   std::vector<double> u = u0;
   std::atomic<long> requested{0};
   bool budget_hit = false;

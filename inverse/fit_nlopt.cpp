@@ -59,10 +59,7 @@ double objective(unsigned n, const double* x, double* grad, void* data) {
 
 LocalRun run_nlopt(Engine& engine, const std::vector<double>& u0, const OptimizerOptions& opt,
                    long budget, const std::string& stage, int threads) {
-  LocalRun run;
-  run.optimizer = opt.name;
-  run.stage = stage;
-  run.u0 = u0;
+  LocalRun run = local_run_from(opt.name, stage, u0);
   const unsigned n = static_cast<unsigned>(u0.size());
   ObjectiveData data;
   data.engine = &engine;

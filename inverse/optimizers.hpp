@@ -25,6 +25,16 @@ struct LocalRun {
   long points_requested = 0;  ///< parameter points asked for (cache hits included)
 };
 
+/// The record of a run of `optimizer` in `stage` from the scaled start u0, before its first step.
+inline LocalRun local_run_from(const std::string& optimizer, const std::string& stage,
+                               const std::vector<double>& u0) {
+  LocalRun run;
+  run.optimizer = optimizer;
+  run.stage = stage;
+  run.u0 = u0;
+  return run;
+}
+
 /// Ceres trust-region run (Levenberg-Marquardt or dogleg) with bounds [0,1] on every scaled
 /// parameter and a cost function that evaluates the 2n+1 central-difference points of its
 /// Jacobian as one concurrent batch. A failed point makes the cost function return false, so
