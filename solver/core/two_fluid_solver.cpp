@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <limits>
 #include <sstream>
+#include <utility>
 
 #include "boundary/wall_normal_stress.hpp"
 #include "closures/ktgf.hpp"
@@ -150,6 +151,23 @@ double area_below(const std::vector<Eigen::Vector2d>& poly, double h) {
     a += p.x() * q.y() - q.x() * p.y();
   }
   return 0.5 * a;
+}
+
+/// The face volume fluxes of both phases: none through a boundary face (the drum wall is
+/// impermeable); interior(fi, face, owner, neighbour) -> {phi_s, phi_g} through an interior face.
+template <class InteriorFlux>
+void set_face_fluxes(const DrumMesh& mesh, std::vector<double>& phi_s, std::vector<double>& phi_g,
+                     InteriorFlux interior) {
+  for (int fi = 0; fi < mesh.num_faces(); ++fi) {
+    const Face& fc = mesh.face(fi);
+    if (fc.neighbour < 0) {
+      phi_s[fi] = phi_g[fi] = 0.0;
+      continue;
+    }
+    const std::pair<double, double> phi = interior(fi, fc, fc.owner, fc.neighbour);
+    phi_s[fi] = phi.first;
+    phi_g[fi] = phi.second;
+  }
 }
 
 }  // namespace
@@ -363,19 +381,14 @@ void TwoFluidSolver::update_closures(bool update_theta) {
 void TwoFluidSolver::refresh_closures() {
   update_closures(true);
   // face fluxes consistent with the cell velocities (initial or warm-start fields)
-  for (int fi = 0; fi < mesh_.num_faces(); ++fi) {
-    const Face& fc = mesh_.face(fi);
-    const int P = fc.owner, N = fc.neighbour;
-    if (N < 0) {
-      phi_s_[fi] = phi_g_[fi] = 0.0;
-      continue;
-    }
+  set_face_fluxes(mesh_, phi_s_, phi_g_, [&](int, const Face& fc, int P, int N) {
     const double w = fc.weight;
-    phi_s_[fi] = (w * Eigen::Vector2d(f_.us_x[P], f_.us_y[P]) + (1 - w) * Eigen::Vector2d(f_.us_x[N], f_.us_y[N]))
-                     .dot(fc.normal) * fc.length;
-    phi_g_[fi] = (w * Eigen::Vector2d(f_.ug_x[P], f_.ug_y[P]) + (1 - w) * Eigen::Vector2d(f_.ug_x[N], f_.ug_y[N]))
-                     .dot(fc.normal) * fc.length;
-  }
+    return std::pair<double, double>{
+        (w * Eigen::Vector2d(f_.us_x[P], f_.us_y[P]) + (1 - w) * Eigen::Vector2d(f_.us_x[N], f_.us_y[N]))
+                .dot(fc.normal) * fc.length,
+        (w * Eigen::Vector2d(f_.ug_x[P], f_.ug_y[P]) + (1 - w) * Eigen::Vector2d(f_.ug_x[N], f_.ug_y[N]))
+                .dot(fc.normal) * fc.length};
+  });
 }
 
 void TwoFluidSolver::compute_closures(bool update_theta) {
@@ -853,17 +866,10 @@ void TwoFluidSolver::solve_pressure(const std::vector<double>& phi0_s, const std
   times_.factorisation += t2 - t1;
   f_.p = ldlt.solve(rhs);
   times_.solve += now_s() - t2;
-  for (int fi = 0; fi < mesh_.num_faces(); ++fi) {
-    const Face& fc = mesh_.face(fi);
-    const int P = fc.owner, N = fc.neighbour;
-    if (N < 0) {
-      phi_s_[fi] = phi_g_[fi] = 0.0;
-      continue;
-    }
+  set_face_fluxes(mesh_, phi_s_, phi_g_, [&](int fi, const Face& fc, int P, int N) {
     const double dpdn = (f_.p[N] - f_.p[P]) / fc.dist * fc.length;
-    phi_s_[fi] = phi0_s[fi] - Dsp[fi] * dpdn;
-    phi_g_[fi] = phi0_g[fi] - Dgp[fi] * dpdn;
-  }
+    return std::pair<double, double>{phi0_s[fi] - Dsp[fi] * dpdn, phi0_g[fi] - Dgp[fi] * dpdn};
+  });
   times_.pressure += now_s() - t0;
 }
 
