@@ -31,28 +31,16 @@ import sys
 import tempfile
 import time
 
+# x1, x2, x3 ~ U(-pi, pi) and the one output of the Ishigami study.
+ISHIGAMI_INPUTS = "".join(
+    f'[[parameter]]\nkey = "x{i}"\ndistribution = "uniform"\nlo = -3.141592653589793\nhi = 3.141592653589793\n'
+    for i in (1, 2, 3)) + "[outputs]\nspeeds_rpm = [20]\n"
+
 STUDY = """
 [model]
 name = "ishigami"
 cost_ms = {cost}
-[[parameter]]
-key = "x1"
-distribution = "uniform"
-lo = -3.141592653589793
-hi = 3.141592653589793
-[[parameter]]
-key = "x2"
-distribution = "uniform"
-lo = -3.141592653589793
-hi = 3.141592653589793
-[[parameter]]
-key = "x3"
-distribution = "uniform"
-lo = -3.141592653589793
-hi = 3.141592653589793
-[outputs]
-speeds_rpm = [20]
-[method]
+""" + ISHIGAMI_INPUTS + """[method]
 name = "sobol"
 samples = {samples}
 seed = 1

@@ -16,6 +16,7 @@
 #include <string>
 #include <thread>
 
+#include "support/ishigami_study.hpp"
 #include "support/mpi_scratch.hpp"
 
 namespace fs = std::filesystem;
@@ -42,24 +43,7 @@ cost_ms = )" + std::to_string(cost_ms) + R"(
 key = "x1"
 lo = 2.8
 hi = 4.0
-[[parameter]]
-key = "x1"
-distribution = "uniform"
-lo = -3.141592653589793
-hi = 3.141592653589793
-[[parameter]]
-key = "x2"
-distribution = "uniform"
-lo = -3.141592653589793
-hi = 3.141592653589793
-[[parameter]]
-key = "x3"
-distribution = "uniform"
-lo = -3.141592653589793
-hi = 3.141592653589793
-[outputs]
-speeds_rpm = [20]
-[method]
+)" + test_support::kIshigamiInputs + R"([method]
 name = "sobol"
 samples = 200
 seed = 99

@@ -23,6 +23,8 @@
 #include <thread>
 
 #include "common/output_folder.hpp"
+#include "support/cli_run.hpp"
+#include "support/ishigami_study.hpp"
 #include "support/mpi_scratch.hpp"
 
 namespace fs = std::filesystem;
@@ -42,25 +44,13 @@ fs::path scratch(const std::string& name) { return scratch_root.make(name); }
 fs::path write_study(const fs::path& dir, double cost_ms) {
   const fs::path p = dir / "study.toml";
   std::ofstream(p) << "[model]\nname = \"ishigami\"\ncost_ms = " << cost_ms << "\n"
-                   << "[[parameter]]\nkey = \"x1\"\ndistribution = \"uniform\"\nlo = -3.14159\nhi = 3.14159\n"
-                   << "[[parameter]]\nkey = \"x2\"\ndistribution = \"uniform\"\nlo = -3.14159\nhi = 3.14159\n"
-                   << "[[parameter]]\nkey = \"x3\"\ndistribution = \"uniform\"\nlo = -3.14159\nhi = 3.14159\n"
-                   << "[outputs]\nspeeds_rpm = [20]\n"
+                   << test_support::kIshigamiInputs
                    << "[method]\nname = \"sobol\"\nsamples = 200\nseed = 7\nbootstrap = 20\n";
   return p;
 }
 
-struct Cli {
-  int status = -1;
-  std::string err;
-};
-
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
+using Cli = test_support::ErrRun;
+using test_support::slurp;
 
 Cli run(const std::string& cmd, const fs::path& dir) {
   const int rc = std::system((cmd + " >" + (dir / "stdout.txt").string() + " 2>" + (dir / "stderr.txt").string()).c_str());

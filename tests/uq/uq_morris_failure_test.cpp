@@ -7,6 +7,7 @@
 #include <string>
 
 #include "benchmark_models.hpp"
+#include "support/ishigami_study.hpp"
 #include "uq_test_util.hpp"
 
 using namespace drumcal;
@@ -94,31 +95,14 @@ TEST(UqMorris, IshigamiRanksX3BelowX1AndX2) {
 }
 
 namespace {
-const char* kFailing = R"(
+const std::string kFailing = R"(
 [model]
 name = "ishigami"
 [[model.fail_region]]
 key = "x1"
 lo = 1.5
 hi = 4.0
-[[parameter]]
-key = "x1"
-distribution = "uniform"
-lo = -3.141592653589793
-hi = 3.141592653589793
-[[parameter]]
-key = "x2"
-distribution = "uniform"
-lo = -3.141592653589793
-hi = 3.141592653589793
-[[parameter]]
-key = "x3"
-distribution = "uniform"
-lo = -3.141592653589793
-hi = 3.141592653589793
-[outputs]
-speeds_rpm = [20]
-[method]
+)" + test_support::kIshigamiInputs + R"([method]
 name = "sobol"
 samples = 8192
 seed = 5

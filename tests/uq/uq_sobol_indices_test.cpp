@@ -9,6 +9,7 @@
 
 #include "benchmark_models.hpp"
 #include "estimators.hpp"
+#include "support/ishigami_study.hpp"
 #include "uq_test_util.hpp"
 
 using namespace drumcal::uq;
@@ -18,29 +19,12 @@ using drumcal::uq::testing::sobol_g_indices;
 
 namespace {
 
-const char* kIshigami = R"(
+const std::string kIshigami = R"(
 [model]
 name = "ishigami"
 a = 7.0
 b = 0.1
-[[parameter]]
-key = "x1"
-distribution = "uniform"
-lo = -3.141592653589793
-hi = 3.141592653589793
-[[parameter]]
-key = "x2"
-distribution = "uniform"
-lo = -3.141592653589793
-hi = 3.141592653589793
-[[parameter]]
-key = "x3"
-distribution = "uniform"
-lo = -3.141592653589793
-hi = 3.141592653589793
-[outputs]
-speeds_rpm = [20]
-[method]
+)" + test_support::kIshigamiInputs + R"([method]
 name = "sobol"
 samples = SAMPLES
 seed = 7
