@@ -14,6 +14,7 @@
 #include <string>
 
 #include "common/output_folder.hpp"
+#include "support/cli_run.hpp"
 
 namespace fs = std::filesystem;
 
@@ -22,17 +23,8 @@ namespace {
 const std::string kBin = DRUMCAL_BINARY;
 const std::string kRoot = DRUMCAL_SOURCE_ROOT;
 
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
-struct Cli {
-  int status;
-  std::string out, err;
-};
+using Cli = test_support::CliRun;
+using test_support::slurp;
 
 Cli fit(const fs::path& spec, const fs::path& out, const fs::path& logs) {
   const std::string cmd = "\"" + kBin + "\" fit \"" + spec.string() + "\" --quiet --out \"" + out.string() + "\" >\"" +

@@ -14,6 +14,7 @@
 #include <string>
 
 #include "common/gnuplot.hpp"
+#include "support/cli_run.hpp"
 
 namespace fs = std::filesystem;
 
@@ -33,12 +34,7 @@ struct Cli {
   std::string out, err;
 };
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using test_support::slurp;
 
 Cli fidelity(const std::string& args) {
   // per process: ctest -j runs this file's tests concurrently, each in its own process (a shared

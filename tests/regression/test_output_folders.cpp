@@ -20,6 +20,8 @@
 #include "common/output_folder.hpp"
 #include "common/input_error.hpp"
 #include "scene/scene_io.hpp"
+#include "support/cli_run.hpp"
+#include "support/mpi_scratch.hpp"
 
 namespace fs = std::filesystem;
 
@@ -38,31 +40,13 @@ const std::string kDiverging =
     " --set models.granular_temperature.model=algebraic"
     " --set numerics.regularisation.theta_dilute_alpha=1e-9 --set numerics.regularisation.theta_max_m2s2=1e6";
 
-struct Cli {
-  int status = -1;
-  std::string err;
-};
+using Cli = test_support::ErrRun;
+using test_support::slurp;
 
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
+// The scratch folder of this test process, removed when it exits.
+const test_support::ScratchRoot scratch_root("outdirs");
 
-fs::path scratch(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("drumcal_outdirs_" + std::to_string(::getpid())) / name;
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
-struct ScratchCleanup {
-  ~ScratchCleanup() {
-    std::error_code ec;
-    fs::remove_all(fs::temp_directory_path() / ("drumcal_outdirs_" + std::to_string(::getpid())), ec);
-  }
-} cleanup;
+fs::path scratch(const std::string& name) { return scratch_root.make(name); }
 
 Cli drumcal_run(const std::string& args, const fs::path& logdir) {
   const fs::path err = logdir / "stderr.txt";
