@@ -18,6 +18,7 @@
 #include "fit_output.hpp"
 #include "fit_spec.hpp"
 #include "common/input_error.hpp"
+#include "support/parabola_targets.hpp"
 #include "targets.hpp"
 
 using namespace drumcal;
@@ -27,32 +28,7 @@ namespace {
 
 /// Angles 20 + 0.01 rpm^2 deg (+- 0.5) at 20, 40, 60 rpm; profile 0.1, 0.2, 0.4 m/s (+- 0.05)
 /// at r/R 0.3, 0.6, 0.9 at every speed; active layer 10, 12, 14 mm (+- 2).
-const char* kTargets = R"(
-[provenance]
-source = "test"
-how = "closed-form values"
-[[speed]]
-rpm = 20
-angle_of_repose_deg = 24.0
-angle_sigma_deg = 0.5
-active_layer_m = 0.010
-active_layer_sigma_m = 0.002
-profile = [[0.3, 0.1, 0.05], [0.6, 0.2, 0.05], [0.9, 0.4, 0.05]]
-[[speed]]
-rpm = 40
-angle_of_repose_deg = 36.0
-angle_sigma_deg = 0.5
-active_layer_m = 0.012
-active_layer_sigma_m = 0.002
-profile = [[0.3, 0.1, 0.05], [0.6, 0.2, 0.05], [0.9, 0.4, 0.05]]
-[[speed]]
-rpm = 60
-angle_of_repose_deg = 56.0
-angle_sigma_deg = 0.5
-active_layer_m = 0.014
-active_layer_sigma_m = 0.002
-profile = [[0.3, 0.1, 0.05], [0.6, 0.2, 0.05], [0.9, 0.4, 0.05]]
-)";
+const std::string kTargets = test_support::parabola_targets(true);
 
 std::string spec_text(bool quadratic, bool normalise, const std::string& extra = "") {
   std::string s = R"(

@@ -20,6 +20,7 @@
 #include <unistd.h>
 
 #include "support/cli_run.hpp"
+#include "support/parabola_targets.hpp"
 
 namespace fs = std::filesystem;
 
@@ -37,23 +38,7 @@ const std::string kRoot = DRUMCAL_SOURCE_ROOT;
 
 void write(const fs::path& p, const std::string& text) { std::ofstream(p) << text; }
 
-const char* kTargets = R"(
-[provenance]
-source = "test"
-how = "closed-form values"
-[[speed]]
-rpm = 20
-angle_of_repose_deg = 24.0
-angle_sigma_deg = 0.5
-[[speed]]
-rpm = 40
-angle_of_repose_deg = 36.0
-angle_sigma_deg = 0.5
-[[speed]]
-rpm = 60
-angle_of_repose_deg = 56.0
-angle_sigma_deg = 0.5
-)";
+const std::string kTargets = test_support::parabola_targets(false);
 
 std::string spec(bool c0_per_speed) {
   return std::string(R"(

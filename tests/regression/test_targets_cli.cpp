@@ -50,6 +50,14 @@ class TargetsCli : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
 
+  /// fit.toml: the analytic surrogate fitted to the 20 rpm angle of t/targets.toml (the file
+  /// `drumcal targets ... --out t/targets.toml` wrote).
+  void write_fit_spec() const {
+    std::ofstream(dir_ / "fit.toml") << "[model]\nname = \"drum_surrogate\"\n[targets]\nfile = \"t/targets.toml\"\n"
+                                        "speeds = [20]\n[[parameter]]\nkey = \"wall.friction_angle_deg\"\n"
+                                        "bounds = [5.0, 60.0]\nstart = 30.0\n";
+  }
+
   /// The known answers of a rigid bed at 30 degrees, read from the JSON `drumcal targets` wrote.
   static void expect_rigid_bed(const nlohmann::json& speed, const std::string& sense) {
     EXPECT_EQ(speed["sense"], sense);
@@ -126,9 +134,7 @@ TEST_F(TargetsCli, ItsTargetsFileIsFittedWithVerifiedChecksums) {
   std::ofstream(hdr) << "[drum]\nunits = \"mm\"\nradius = 50.0\nrpm = 20.0\n";
   ASSERT_EQ(run_in(dir_, "targets tracer.csv --drum drum.toml --bootstrap 20 --no-plots --out t/targets.toml").status, 0);
   // The fit reads the targets file like any other (inverse/targets.hpp) on the analytic surrogate.
-  std::ofstream(dir_ / "fit.toml") << "[model]\nname = \"drum_surrogate\"\n[targets]\nfile = \"t/targets.toml\"\n"
-                                      "speeds = [20]\n[[parameter]]\nkey = \"wall.friction_angle_deg\"\n"
-                                      "bounds = [5.0, 60.0]\nstart = 30.0\n";
+  write_fit_spec();
   const Outcome f = run_in(dir_, "fit fit.toml --out fitout");
   ASSERT_EQ(f.status, 0) << f.out;
   // The tracer file and the details document.
@@ -209,9 +215,7 @@ TEST_F(TargetsCli, AppendCommitsANewDetailsFileAndRemovesTheOldOne) {
   EXPECT_EQ(t2["speed"].as_array()->size(), 2u);
 
   // The fit's reader verifies the pair; a changed details file is reported.
-  std::ofstream(dir_ / "fit.toml") << "[model]\nname = \"drum_surrogate\"\n[targets]\nfile = \"t/targets.toml\"\n"
-                                      "speeds = [20]\n[[parameter]]\nkey = \"wall.friction_angle_deg\"\n"
-                                      "bounds = [5.0, 60.0]\nstart = 30.0\n";
+  write_fit_spec();
   const Outcome f = run_in(dir_, "fit fit.toml --out fitout");
   ASSERT_EQ(f.status, 0) << f.out;
   EXPECT_NE(f.out.find("(3 file checksum(s) verified)"), std::string::npos) << f.out;
