@@ -20,12 +20,13 @@ Targets are the model's own outputs at the truth (so the misfit there is exactly
 Writes one CSV row per point (t = 0 at --from, 1 at the truth) and prints a markdown table.
 """
 import argparse
-import csv
 import json
 import os
 import subprocess
 import sys
 import tempfile
+
+from twin_io import write_csv_atomic
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
@@ -118,12 +119,7 @@ def main():
     keys = []
     for r in rows:
         keys += [k for k in r if k not in keys]
-    tmp_out = a.out + ".tmp"
-    with open(tmp_out, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(tmp_out, a.out)
+    write_csv_atomic(a.out, rows, keys)
 
     print("\n| t | " + " | ".join(TRUTH) + " | " + " | ".join(f"d angle {s:g} rpm [deg]" for s in speeds) +
           " | misfit |")

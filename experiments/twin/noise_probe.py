@@ -20,7 +20,6 @@ Per speed, at the true parameters of the twin:
 Writes one CSV row per (speed, test, parameter) and prints a markdown table.
 """
 import argparse
-import csv
 import json
 import math
 import os
@@ -29,6 +28,8 @@ import subprocess
 import sys
 import tempfile
 import tomllib
+
+from twin_io import write_csv_atomic
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
@@ -123,12 +124,7 @@ def main():
                              d_profile_max=dmax, d_profile_rms=drms,
                              note=f"angle {ar:.4f} vs {a0:.4f} deg; wall {wr:.2f} s"))
         print(f"{rpm:g} rpm done", file=sys.stderr, flush=True)
-    tmp_csv = a.out + ".tmp"
-    with open(tmp_csv, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(tmp_csv, a.out)
+    write_csv_atomic(a.out, rows, list(rows[0].keys()))
     print("| rpm | test | parameter | angle [deg] | profile max [m/s] | profile rms [m/s] | note |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:

@@ -10,10 +10,11 @@ Prints a markdown table (per fit and parameter) and a singular-value table; --cs
 per fit and parameter.
 """
 import argparse
-import csv
 import json
 import os
 import sys
+
+from twin_io import write_csv_atomic
 
 DEFAULT_TRUTH = {"models.friction.k_lo": 0.5, "models.friction.k_hi": 0.12, "wall.specularity": 0.1,
                  "wall.friction_angle_deg": 35.0}
@@ -61,12 +62,7 @@ def main():
     print("\n| fit | singular values | ratio to the largest: combination (scaled units) |\n| --- | --- | --- |")
     print("\n".join(sv_lines))
     if a.csv:
-        tmp = a.csv + ".tmp"
-        with open(tmp, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
-            w.writeheader()
-            w.writerows(rows)
-        os.replace(tmp, a.csv)
+        write_csv_atomic(a.csv, rows, list(rows[0].keys()))
 
 
 if __name__ == "__main__":
