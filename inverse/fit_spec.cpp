@@ -21,42 +21,25 @@ namespace {
 
 namespace fs = std::filesystem;
 
-int line_of(const toml::node* n) { return n ? static_cast<int>(n->source().begin.line) : 0; }
-
 std::string num(double v) {
   std::ostringstream os;
   os << v;
   return os.str();
 }
 
-void check_keys(const toml::table& t, const std::vector<std::string>& allowed,
-                const std::string& file, const std::string& prefix) {
-  for (const auto& [k, v] : t) {
-    if (std::find(allowed.begin(), allowed.end(), std::string(k.str())) == allowed.end()) {
-      std::string list;
-      for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-      throw_input_error(file, line_of(&v), prefix + std::string(k.str()), "unknown key (allowed: " + list + ")");
-    }
-  }
-}
-
 double number(const toml::node* n, const std::string& file, const std::string& key) {
   auto v = n ? n->value<double>() : std::nullopt;
-  if (!v || !std::isfinite(*v)) throw_input_error(file, line_of(n), key, "must be a finite number");
+  if (!v || !std::isfinite(*v)) throw_input_error(file, toml_line(n), key, "must be a finite number");
   return *v;
 }
 
 int integer(const toml::node* n, const std::string& file, const std::string& key, int lo, int hi) {
-  const auto v = toml_whole_number(n);
-  if (!v || *v < lo || *v > hi)
-    throw_input_error(file, line_of(n), key,
-         "must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
-  return static_cast<int>(*v);
+  return static_cast<int>(toml_integer(n, file, key, lo, hi));
 }
 
 std::string string(const toml::node* n, const std::string& file, const std::string& key) {
   auto v = n ? n->value<std::string>() : std::nullopt;
-  if (!v) throw_input_error(file, line_of(n), key, "must be a string");
+  if (!v) throw_input_error(file, toml_line(n), key, "must be a string");
   return *v;
 }
 
@@ -65,7 +48,7 @@ const toml::table* optional_table(const toml::table& root, const std::string& ke
                                   const std::string& file) {
   const toml::node* n = root.get(key);
   if (!n) return nullptr;
-  if (!n->is_table()) throw_input_error(file, line_of(n), key, "must be a table ([" + key + "])");
+  if (!n->is_table()) throw_input_error(file, toml_line(n), key, "must be a table ([" + key + "])");
   return n->as_table();
 }
 
@@ -82,11 +65,11 @@ std::vector<std::pair<std::string, std::string>> override_list(const toml::node*
                                                               const std::string& key) {
   std::vector<std::pair<std::string, std::string>> out;
   const toml::array* a = n->as_array();
-  if (!a) throw_input_error(file, line_of(n), key, "must be an array of \"key=value\" strings");
+  if (!a) throw_input_error(file, toml_line(n), key, "must be an array of \"key=value\" strings");
   for (const auto& el : *a) {
     auto s = el.value<std::string>();
-    if (!s) throw_input_error(file, line_of(&el), key, "entries must be \"key=value\" strings");
-    out.push_back(split_override(*s, input_location(file, line_of(&el), key)));
+    if (!s) throw_input_error(file, toml_line(&el), key, "entries must be \"key=value\" strings");
+    out.push_back(split_override(*s, input_location(file, toml_line(&el), key)));
   }
   return out;
 }
@@ -144,7 +127,7 @@ std::string canonical_optimizer_name(const std::string& name) {
 FitSpec parse_fit_spec(const std::string& text, const std::string& file,
                        const std::string& base_dir) {
   const toml::table root = parse_toml_input(text, file);
-  check_keys(root,
+  check_toml_keys(root,
              {"title", "threads", "model", "targets", "weights", "parameter", "optimizer",
               "fidelity", "adequacy"},
              file, "");
@@ -155,7 +138,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
 
   // [model]
   const toml::table* m = required_table(root, "model", file, "name");
-  check_keys(*m, {"name", "base_scene", "overrides"}, file, "model.");
+  check_toml_keys(*m, {"name", "base_scene", "overrides"}, file, "model.");
   s.model = string(m->get("name"), file, "model.name");
   {
     std::vector<std::string> valid = {"drum"};
@@ -163,119 +146,119 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
     if (std::find(valid.begin(), valid.end(), s.model) == valid.end()) {
       std::string list;
       for (const auto& v : valid) list += (list.empty() ? "" : ", ") + v;
-      throw_input_error(file, line_of(m->get("name")), "model.name",
+      throw_input_error(file, toml_line(m->get("name")), "model.name",
            "unknown model '" + s.model + "' (allowed: " + list + ")");
     }
   }
   if (auto n = m->get("base_scene")) {
     s.base_scene = resolve(base_dir, string(n, file, "model.base_scene"));
-    s.base_scene_line = line_of(n);
+    s.base_scene_line = toml_line(n);
   }
   if (s.model == "drum" && s.base_scene.empty())
-    throw_input_error(file, line_of(m), "model.base_scene", "required when model.name = \"drum\"");
+    throw_input_error(file, toml_line(m), "model.base_scene", "required when model.name = \"drum\"");
   if (auto n = m->get("overrides")) s.model_overrides = override_list(n, file, "model.overrides");
 
   // [targets]
   const toml::table* t = required_table(root, "targets", file, "file and speeds");
-  check_keys(*t, {"file", "speeds"}, file, "targets.");
-  if (!t->get("file")) throw_input_error(file, line_of(t), "targets.file", "missing (a targets file, relative to this file)");
+  check_toml_keys(*t, {"file", "speeds"}, file, "targets.");
+  if (!t->get("file")) throw_input_error(file, toml_line(t), "targets.file", "missing (a targets file, relative to this file)");
   s.targets_file = resolve(base_dir, string(t->get("file"), file, "targets.file"));
-  s.targets_file_line = line_of(t->get("file"));
+  s.targets_file_line = toml_line(t->get("file"));
   const toml::array* sp = t->get("speeds") ? t->get("speeds")->as_array() : nullptr;
   if (!sp || sp->empty())
-    throw_input_error(file, line_of(t), "targets.speeds", "must be a non-empty array of speeds in rpm");
+    throw_input_error(file, toml_line(t), "targets.speeds", "must be a non-empty array of speeds in rpm");
   for (const auto& el : *sp) {
     const double rpm = number(&el, file, "targets.speeds");
-    if (!(rpm > 0)) throw_input_error(file, line_of(&el), "targets.speeds", "speeds must be > 0 rpm");
+    if (!(rpm > 0)) throw_input_error(file, toml_line(&el), "targets.speeds", "speeds must be > 0 rpm");
     for (double o : s.speeds)
       if (std::fabs(o - rpm) < 1e-9)
-        throw_input_error(file, line_of(&el), "targets.speeds", "speed " + num(rpm) + " rpm is listed twice");
+        throw_input_error(file, toml_line(&el), "targets.speeds", "speed " + num(rpm) + " rpm is listed twice");
     s.speeds.push_back(rpm);
   }
 
   // [weights]
   if (const toml::table* w = optional_table(root, "weights", file)) {
-    check_keys(*w, {"angle", "profile", "active_layer", "normalise_groups"}, file, "weights.");
+    check_toml_keys(*w, {"angle", "profile", "active_layer", "normalise_groups"}, file, "weights.");
     if (const toml::node* n = w->get("normalise_groups")) {
       const auto* b = n->as_boolean();
-      if (!b) throw_input_error(file, line_of(n), "weights.normalise_groups", "must be true or false");
+      if (!b) throw_input_error(file, toml_line(n), "weights.normalise_groups", "must be true or false");
       s.normalise_groups = b->get();
     }
     auto get = [&](const char* k, double& dst) {
       if (auto n = w->get(k)) {
         dst = number(n, file, std::string("weights.") + k);
         if (dst < 0)
-          throw_input_error(file, line_of(n), std::string("weights.") + k, "must be >= 0 (allowed: [0, inf))");
+          throw_input_error(file, toml_line(n), std::string("weights.") + k, "must be >= 0 (allowed: [0, inf))");
       }
     };
     get("angle", s.weight_angle);
     get("profile", s.weight_profile);
     get("active_layer", s.weight_active_layer);
     if (s.weight_angle + s.weight_profile + s.weight_active_layer <= 0)
-      throw_input_error(file, line_of(w), "weights", "at least one weight must be > 0");
+      throw_input_error(file, toml_line(w), "weights", "at least one weight must be > 0");
   }
 
   // [adequacy]
   if (const toml::table* a = optional_table(root, "adequacy", file)) {
-    check_keys(*a, {"reduced_chi2_threshold", "slope_sigmas"}, file, "adequacy.");
+    check_toml_keys(*a, {"reduced_chi2_threshold", "slope_sigmas"}, file, "adequacy.");
     if (auto n = a->get("reduced_chi2_threshold")) {
       s.reduced_chi2_threshold = number(n, file, "adequacy.reduced_chi2_threshold");
       if (!(s.reduced_chi2_threshold > 0))
-        throw_input_error(file, line_of(n), "adequacy.reduced_chi2_threshold", "must be > 0 (allowed: (0, inf))");
+        throw_input_error(file, toml_line(n), "adequacy.reduced_chi2_threshold", "must be > 0 (allowed: (0, inf))");
     }
     if (auto n = a->get("slope_sigmas")) {
       s.slope_sigmas = number(n, file, "adequacy.slope_sigmas");
       if (!(s.slope_sigmas > 0))
-        throw_input_error(file, line_of(n), "adequacy.slope_sigmas", "must be > 0 (allowed: (0, inf))");
+        throw_input_error(file, toml_line(n), "adequacy.slope_sigmas", "must be > 0 (allowed: (0, inf))");
     }
   }
 
   // [[parameter]]
   const toml::node* pn = root.get("parameter");
   const toml::array* ps = pn ? pn->as_array() : nullptr;
-  if (pn && !ps) throw_input_error(file, line_of(pn), "parameter", "must be [[parameter]] tables");
+  if (pn && !ps) throw_input_error(file, toml_line(pn), "parameter", "must be [[parameter]] tables");
   if (!ps || ps->empty())
     throw_input_error(file, 0, "parameter", "missing: at least one [[parameter]] table is required");
   for (size_t i = 0; i < ps->size(); ++i) {
     const toml::table* pt = (*ps)[i].as_table();
     const std::string pre = "parameter[" + std::to_string(i) + "].";
-    if (!pt) throw_input_error(file, line_of(&(*ps)[i]), "parameter", "must be [[parameter]] tables");
-    check_keys(*pt, {"key", "bounds", "scale", "start", "shared", "per_speed"}, file, pre);
+    if (!pt) throw_input_error(file, toml_line(&(*ps)[i]), "parameter", "must be [[parameter]] tables");
+    check_toml_keys(*pt, {"key", "bounds", "scale", "start", "shared", "per_speed"}, file, pre);
     ParameterSpec p;
-    p.line = line_of(pt);
+    p.line = toml_line(pt);
     p.key = string(pt->get("key"), file, pre + "key");
     for (const auto& o : s.parameters)
       if (o.key == p.key) throw_input_error(file, p.line, pre + "key", "parameter '" + p.key + "' appears twice");
     const toml::node* bn = pt->get("bounds");
     const toml::array* b = bn ? bn->as_array() : nullptr;
-    if (!b || b->size() != 2) throw_input_error(file, line_of(bn ? bn : pt), pre + "bounds", "must be [lo, hi]");
+    if (!b || b->size() != 2) throw_input_error(file, toml_line(bn ? bn : pt), pre + "bounds", "must be [lo, hi]");
     p.lo = number(&(*b)[0], file, pre + "bounds");
     p.hi = number(&(*b)[1], file, pre + "bounds");
     if (!(p.lo < p.hi))
-      throw_input_error(file, line_of(bn), pre + "bounds",
+      throw_input_error(file, toml_line(bn), pre + "bounds",
            "inverted or empty bounds [" + num(p.lo) + ", " + num(p.hi) + "] for '" + p.key +
                "' (need lo < hi)");
     if (auto n = pt->get("scale")) {
       const std::string sc = string(n, file, pre + "scale");
       if (sc == "linear") p.scale = Scale::kLinear;
       else if (sc == "log") p.scale = Scale::kLog;
-      else throw_input_error(file, line_of(n), pre + "scale", "'" + sc + "' is not allowed (allowed: linear, log)");
+      else throw_input_error(file, toml_line(n), pre + "scale", "'" + sc + "' is not allowed (allowed: linear, log)");
       if (p.scale == Scale::kLog && !(p.lo > 0))
-        throw_input_error(file, line_of(n), pre + "scale", "log scale needs bounds > 0, got lo = " + num(p.lo));
+        throw_input_error(file, toml_line(n), pre + "scale", "log scale needs bounds > 0, got lo = " + num(p.lo));
     }
     const toml::node* sh = pt->get("shared");
     const toml::node* pps = pt->get("per_speed");
     bool shared = true;
     if (sh) {
       auto v = sh->value<bool>();
-      if (!v) throw_input_error(file, line_of(sh), pre + "shared", "must be true or false");
+      if (!v) throw_input_error(file, toml_line(sh), pre + "shared", "must be true or false");
       shared = *v;
     }
     if (pps) {
       auto v = pps->value<bool>();
-      if (!v) throw_input_error(file, line_of(pps), pre + "per_speed", "must be true or false");
+      if (!v) throw_input_error(file, toml_line(pps), pre + "per_speed", "must be true or false");
       if (sh && *v == shared)
-        throw_input_error(file, line_of(pps), pre + "per_speed", "contradicts shared; give only one of them");
+        throw_input_error(file, toml_line(pps), pre + "per_speed", "contradicts shared; give only one of them");
       shared = !*v;
     }
     p.per_speed = !shared;
@@ -284,9 +267,9 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
     if (const toml::array* sa = st->as_array()) {
       for (const auto& el : *sa) p.start.push_back(number(&el, file, pre + "start"));
       if (!p.per_speed)
-        throw_input_error(file, line_of(st), pre + "start", "a list of starts needs per_speed = true");
+        throw_input_error(file, toml_line(st), pre + "start", "a list of starts needs per_speed = true");
       if (p.start.size() != s.speeds.size())
-        throw_input_error(file, line_of(st), pre + "start",
+        throw_input_error(file, toml_line(st), pre + "start",
              "has " + std::to_string(p.start.size()) + " values for " +
                  std::to_string(s.speeds.size()) + " speeds");
     } else {
@@ -294,7 +277,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
     }
     for (double v : p.start)
       if (!(v >= p.lo && v <= p.hi))
-        throw_input_error(file, line_of(st), pre + "start",
+        throw_input_error(file, toml_line(st), pre + "start",
              "start " + num(v) + " is outside the bounds [" + num(p.lo) + ", " + num(p.hi) + "]");
     s.parameters.push_back(std::move(p));
   }
@@ -302,7 +285,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
   // [optimizer]
   if (const toml::table* o = optional_table(root, "optimizer", file)) {
     auto& op = s.optimizer;
-    check_keys(*o,
+    check_toml_keys(*o,
                {"name", "max_evaluations", "max_iterations", "function_tolerance",
                 "parameter_tolerance", "gradient_tolerance", "fd_step", "covariance_fd_step",
                 "initial_step", "multistart", "multistart_design", "seed", "local_optimizer",
@@ -312,7 +295,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
       try {
         op.name = canonical_optimizer_name(string(n, file, "optimizer.name"));
       } catch (const std::invalid_argument& e) {
-        throw_input_error(file, line_of(n), "optimizer.name", e.what());
+        throw_input_error(file, toml_line(n), "optimizer.name", e.what());
       }
     }
     if (auto n = o->get("max_evaluations"))
@@ -326,7 +309,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
       if (auto n = o->get(k)) {
         dst = number(n, file, std::string("optimizer.") + k);
         if (!(dst > 0 && dst <= hi))
-          throw_input_error(file, line_of(n), std::string("optimizer.") + k,
+          throw_input_error(file, toml_line(n), std::string("optimizer.") + k,
                "= " + num(dst) + " is outside (0, " + num(hi) + "]");
       }
     };
@@ -341,13 +324,13 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
     positive("max_wall_time_s", op.max_wall_time_s, 1e9);
     if (auto n = o->get("bounds_line_search")) {
       auto v = n->value_exact<bool>();
-      if (!v) throw_input_error(file, line_of(n), "optimizer.bounds_line_search", "must be true or false");
+      if (!v) throw_input_error(file, toml_line(n), "optimizer.bounds_line_search", "must be true or false");
       op.bounds_line_search = *v;
     }
     if (auto n = o->get("multistart_design")) {
       op.multistart_design = string(n, file, "optimizer.multistart_design");
       if (op.multistart_design != "lhs" && op.multistart_design != "random")
-        throw_input_error(file, line_of(n), "optimizer.multistart_design",
+        throw_input_error(file, toml_line(n), "optimizer.multistart_design",
              "'" + op.multistart_design + "' is not allowed (allowed: lhs, random)");
     }
     if (auto n = o->get("local_optimizer")) {
@@ -355,10 +338,10 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
       try {
         lo = canonical_optimizer_name(string(n, file, "optimizer.local_optimizer"));
       } catch (const std::invalid_argument& e) {
-        throw_input_error(file, line_of(n), "optimizer.local_optimizer", e.what());
+        throw_input_error(file, toml_line(n), "optimizer.local_optimizer", e.what());
       }
       if (lo != "bobyqa" && lo != "cobyla" && lo != "sbplx")
-        throw_input_error(file, line_of(n), "optimizer.local_optimizer",
+        throw_input_error(file, toml_line(n), "optimizer.local_optimizer",
              "'" + lo + "' is not a local NLopt optimizer (allowed: bobyqa, cobyla, sbplx)");
       op.local_optimizer = lo;
     }
@@ -366,14 +349,14 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
 
   // [fidelity]
   if (const toml::table* f = optional_table(root, "fidelity", file)) {
-    check_keys(*f, {"name", "overrides", "cold_overrides", "warm_starts"}, file, "fidelity.");
+    check_toml_keys(*f, {"name", "overrides", "cold_overrides", "warm_starts"}, file, "fidelity.");
     if (auto n = f->get("name")) s.fidelity.name = string(n, file, "fidelity.name");
     if (auto n = f->get("overrides")) s.fidelity.overrides = override_list(n, file, "fidelity.overrides");
     if (auto n = f->get("cold_overrides"))
       s.fidelity.cold_overrides = override_list(n, file, "fidelity.cold_overrides");
     if (auto n = f->get("warm_starts")) {
       auto v = n->value_exact<bool>();  // value<bool>() would read 0 and 1 as false and true
-      if (!v) throw_input_error(file, line_of(n), "fidelity.warm_starts", "must be true or false");
+      if (!v) throw_input_error(file, toml_line(n), "fidelity.warm_starts", "must be true or false");
       s.warm_starts = *v;
     }
   }

@@ -19,17 +19,15 @@ namespace {
 
 namespace fs = std::filesystem;
 
-int line_of(const toml::node* n) { return n ? static_cast<int>(n->source().begin.line) : 0; }
-
 double get_number(const toml::table& t, const std::string& key, const std::string& file,
                   const std::string& path, int table_line) {
   const toml::node* n = t.get(key);
   if (!n) throw_input_error(file, table_line, path, "missing (a number is required)");
   if (auto v = n->value<double>()) {
-    if (!std::isfinite(*v)) throw_input_error(file, line_of(n), path, "must be a finite number");
+    if (!std::isfinite(*v)) throw_input_error(file, toml_line(n), path, "must be a finite number");
     return *v;
   }
-  throw_input_error(file, line_of(n), path, "must be a number");
+  throw_input_error(file, toml_line(n), path, "must be a number");
 }
 
 std::optional<double> get_optional_number(const toml::table& t, const std::string& key,
@@ -37,10 +35,10 @@ std::optional<double> get_optional_number(const toml::table& t, const std::strin
   const toml::node* n = t.get(key);
   if (!n) return std::nullopt;
   if (auto v = n->value<double>()) {
-    if (!std::isfinite(*v)) throw_input_error(file, line_of(n), path, "must be a finite number");
+    if (!std::isfinite(*v)) throw_input_error(file, toml_line(n), path, "must be a finite number");
     return *v;
   }
-  throw_input_error(file, line_of(n), path, "must be a number");
+  throw_input_error(file, toml_line(n), path, "must be a number");
 }
 
 std::string get_string(const toml::table& t, const std::string& key, const std::string& file,
@@ -56,7 +54,7 @@ std::string get_string(const toml::table& t, const std::string& key, const std::
     os << *n->as_date();
     return os.str();
   }
-  throw_input_error(file, line_of(n), path, "must be a string");
+  throw_input_error(file, toml_line(n), path, "must be a string");
 }
 
 /// Shortest text of a number for messages ("-0.5", not std::to_string's "-0.500000").
@@ -67,22 +65,8 @@ const toml::table* optional_table(const toml::table& root, const std::string& ke
                                   const std::string& file) {
   const toml::node* n = root.get(key);
   if (!n) return nullptr;
-  if (!n->is_table()) throw_input_error(file, line_of(n), key, "must be a table ([" + key + "])");
+  if (!n->is_table()) throw_input_error(file, toml_line(n), key, "must be a table ([" + key + "])");
   return n->as_table();
-}
-
-void check_keys(const toml::table& t, const std::vector<std::string>& allowed,
-                const std::string& file, const std::string& prefix) {
-  for (const auto& [k, v] : t) {
-    bool ok = false;
-    for (const auto& a : allowed) ok = ok || (a == k.str());
-    if (!ok) {
-      std::string list;
-      for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-      throw_input_error(file, line_of(&v), prefix + std::string(k.str()),
-           "unknown key (allowed: " + list + ")");
-    }
-  }
 }
 
 struct SigmaPolicy {
@@ -196,14 +180,14 @@ const SpeedTarget& Targets::at(double rpm, const std::string& requested_by) cons
 Targets parse_targets(const std::string& text, const std::string& file,
                       const std::string& base_dir) {
   const toml::table root = parse_toml_input(text, file);
-  check_keys(root, {"provenance", "uncertainty", "speed", "title"}, file, "");
+  check_toml_keys(root, {"provenance", "uncertainty", "speed", "title"}, file, "");
   Targets t;
   t.file = file;
 
   if (const toml::table* pv = optional_table(root, "provenance", file)) {
-    check_keys(*pv, {"label", "source", "how", "date", "files", "uncertainty_policy", "details", "details_sha256"}, file,
+    check_toml_keys(*pv, {"label", "source", "how", "date", "files", "uncertainty_policy", "details", "details_sha256"}, file,
                "provenance.");
-    const int l = line_of(pv);
+    const int l = toml_line(pv);
     t.provenance.label = get_string(*pv, "label", file, "provenance.label", false, l);
     t.provenance.source = get_string(*pv, "source", file, "provenance.source", true, l);
     t.provenance.how = get_string(*pv, "how", file, "provenance.how", true, l);
@@ -217,14 +201,14 @@ Targets parse_targets(const std::string& text, const std::string& file,
                         "missing: details and details_sha256 go together (allowed: both or neither)");
     if (const toml::node* fn = pv->get("files")) {
       const toml::array* arr = fn->as_array();
-      if (!arr) throw_input_error(file, line_of(fn), "provenance.files", "must be an array of tables");
+      if (!arr) throw_input_error(file, toml_line(fn), "provenance.files", "must be an array of tables");
       for (const auto& el : *arr) {
         const toml::table* ft = el.as_table();
-        if (!ft) throw_input_error(file, line_of(&el), "provenance.files", "entries must be { file, sha256 }");
-        check_keys(*ft, {"file", "sha256"}, file, "provenance.files.");
+        if (!ft) throw_input_error(file, toml_line(&el), "provenance.files", "entries must be { file, sha256 }");
+        check_toml_keys(*ft, {"file", "sha256"}, file, "provenance.files.");
         TargetFile f;
-        f.file = get_string(*ft, "file", file, "provenance.files.file", true, line_of(ft));
-        f.sha256 = get_string(*ft, "sha256", file, "provenance.files.sha256", false, line_of(ft));
+        f.file = get_string(*ft, "file", file, "provenance.files.file", true, toml_line(ft));
+        f.sha256 = get_string(*ft, "sha256", file, "provenance.files.sha256", false, toml_line(ft));
         t.provenance.files.push_back(f);
       }
     }
@@ -234,7 +218,7 @@ Targets parse_targets(const std::string& text, const std::string& file,
 
   SigmaPolicy policy;
   if (const toml::table* u = optional_table(root, "uncertainty", file)) {
-    check_keys(*u, {"profile_sigma_abs_m_s", "profile_sigma_rel", "profile_use_stderr"}, file,
+    check_toml_keys(*u, {"profile_sigma_abs_m_s", "profile_sigma_rel", "profile_use_stderr"}, file,
                "uncertainty.");
     if (auto v = get_optional_number(*u, "profile_sigma_abs_m_s", file,
                                      "uncertainty.profile_sigma_abs_m_s"))
@@ -243,34 +227,34 @@ Targets parse_targets(const std::string& text, const std::string& file,
       policy.rel = *v;
     if (const toml::node* n = u->get("profile_use_stderr")) {
       auto b = n->value<bool>();
-      if (!b) throw_input_error(file, line_of(n), "uncertainty.profile_use_stderr", "must be true or false");
+      if (!b) throw_input_error(file, toml_line(n), "uncertainty.profile_use_stderr", "must be true or false");
       policy.use_stderr = *b;
     }
     if (policy.abs_m_s < 0 || policy.rel < 0 || (policy.abs_m_s == 0 && policy.rel == 0 &&
                                                  !policy.use_stderr))
-      throw_input_error(file, line_of(u), "uncertainty",
+      throw_input_error(file, toml_line(u), "uncertainty",
            "profile_sigma_abs_m_s and profile_sigma_rel must be >= 0 and not both zero");
   }
 
   const toml::node* spn = root.get("speed");
   const toml::array* sp = spn ? spn->as_array() : nullptr;
-  if (spn && !sp) throw_input_error(file, line_of(spn), "speed", "must be [[speed]] tables");
+  if (spn && !sp) throw_input_error(file, toml_line(spn), "speed", "must be [[speed]] tables");
   if (!sp || sp->empty())
     throw_input_error(file, 0, "speed", "missing: at least one [[speed]] table is required");
   for (size_t i = 0; i < sp->size(); ++i) {
     const toml::table* st = (*sp)[i].as_table();
     const std::string pre = "speed[" + std::to_string(i) + "].";
-    if (!st) throw_input_error(file, line_of(&(*sp)[i]), "speed", "must be an array of tables ([[speed]])");
-    check_keys(*st,
+    if (!st) throw_input_error(file, toml_line(&(*sp)[i]), "speed", "must be an array of tables ([[speed]])");
+    check_toml_keys(*st,
                {"rpm", "angle_of_repose_deg", "angle_sigma_deg", "active_layer_m",
                 "active_layer_sigma_m", "profile", "profile_csv"},
                file, pre);
-    const int l = line_of(st);
+    const int l = toml_line(st);
     SpeedTarget s;
     s.line = l;
     s.rpm = get_number(*st, "rpm", file, pre + "rpm", l);
     if (!(s.rpm > 0))
-      throw_input_error(file, line_of(st->get("rpm")), pre + "rpm",
+      throw_input_error(file, toml_line(st->get("rpm")), pre + "rpm",
                         "= " + num(s.rpm) + " must be > 0 (allowed: (0, inf) rpm)");
     for (const auto& o : t.speeds)
       if (std::fabs(o.rpm - s.rpm) < 1e-9)
@@ -279,24 +263,24 @@ Targets parse_targets(const std::string& text, const std::string& file,
       const toml::node* an = st->get("angle_of_repose_deg");
       if (!an) throw_input_error(file, l, pre + "angle_of_repose_deg", "missing (a number, or nan for none)");
       auto v = an->value<double>();
-      if (!v) throw_input_error(file, line_of(an), pre + "angle_of_repose_deg", "must be a number (or nan)");
+      if (!v) throw_input_error(file, toml_line(an), pre + "angle_of_repose_deg", "must be a number (or nan)");
       s.angle_deg = *v;
     }
     if (!std::isnan(s.angle_deg) && !(s.angle_deg > -90 && s.angle_deg < 90))
-      throw_input_error(file, line_of(st->get("angle_of_repose_deg")), pre + "angle_of_repose_deg",
+      throw_input_error(file, toml_line(st->get("angle_of_repose_deg")), pre + "angle_of_repose_deg",
            "= " + num(s.angle_deg) + " is outside the allowed range (-90, 90) degrees (or nan for none)");
     s.angle_sigma_deg = get_number(*st, "angle_sigma_deg", file, pre + "angle_sigma_deg", l);
     if (!(s.angle_sigma_deg > 0))
-      throw_input_error(file, line_of(st->get("angle_sigma_deg")), pre + "angle_sigma_deg",
+      throw_input_error(file, toml_line(st->get("angle_sigma_deg")), pre + "angle_sigma_deg",
            "= " + num(s.angle_sigma_deg) + " must be > 0 (allowed: (0, inf) degrees)");
     s.active_layer_m = get_optional_number(*st, "active_layer_m", file, pre + "active_layer_m");
     s.active_layer_sigma_m =
         get_optional_number(*st, "active_layer_sigma_m", file, pre + "active_layer_sigma_m");
     if (s.active_layer_m && !(*s.active_layer_m > 0))
-      throw_input_error(file, line_of(st->get("active_layer_m")), pre + "active_layer_m",
+      throw_input_error(file, toml_line(st->get("active_layer_m")), pre + "active_layer_m",
                         "= " + num(*s.active_layer_m) + " must be > 0 (allowed: (0, inf) m)");
     if (s.active_layer_sigma_m && !(*s.active_layer_sigma_m > 0))
-      throw_input_error(file, line_of(st->get("active_layer_sigma_m")), pre + "active_layer_sigma_m",
+      throw_input_error(file, toml_line(st->get("active_layer_sigma_m")), pre + "active_layer_sigma_m",
            "= " + num(*s.active_layer_sigma_m) +
                " must be > 0 (allowed: (0, inf) m)");
     if (s.active_layer_sigma_m && !s.active_layer_m)
@@ -305,35 +289,35 @@ Targets parse_targets(const std::string& text, const std::string& file,
     const toml::node* pin = st->get("profile");
     const toml::node* pcsv = st->get("profile_csv");
     if (pin && pcsv)
-      throw_input_error(file, line_of(pcsv), pre + "profile_csv", "give either profile or profile_csv, not both");
+      throw_input_error(file, toml_line(pcsv), pre + "profile_csv", "give either profile or profile_csv, not both");
     if (pin) {
       const toml::array* arr = pin->as_array();
-      if (!arr) throw_input_error(file, line_of(pin), pre + "profile", "must be [[r_over_R, u_t, sigma], ...]");
+      if (!arr) throw_input_error(file, toml_line(pin), pre + "profile", "must be [[r_over_R, u_t, sigma], ...]");
       for (const auto& el : *arr) {
         const toml::array* row = el.as_array();
         if (!row || row->size() != 3)
-          throw_input_error(file, line_of(&el), pre + "profile",
+          throw_input_error(file, toml_line(&el), pre + "profile",
                "each point must be [r_over_R, u_t_m_s, sigma_m_s]");
         ProfileTarget p;
         double* dst[3] = {&p.r_over_R, &p.u_t, &p.sigma};
         for (int c = 0; c < 3; ++c) {
           auto v = (*row)[static_cast<size_t>(c)].value<double>();
           if (!v || !std::isfinite(*v))
-            throw_input_error(file, line_of(&el), pre + "profile", "entries must be finite numbers");
+            throw_input_error(file, toml_line(&el), pre + "profile", "entries must be finite numbers");
           *dst[c] = *v;
         }
         s.profile.push_back(p);
       }
       s.profile_source = "inline";
-      validate_profile(s.profile, file, line_of(pin), pre + "profile");
+      validate_profile(s.profile, file, toml_line(pin), pre + "profile");
     } else if (pcsv) {
       auto name = pcsv->value<std::string>();
-      if (!name) throw_input_error(file, line_of(pcsv), pre + "profile_csv", "must be a file name (string)");
+      if (!name) throw_input_error(file, toml_line(pcsv), pre + "profile_csv", "must be a file name (string)");
       fs::path p(*name);
       if (p.is_relative()) p = fs::path(base_dir) / p;
-      s.profile = read_profile_csv(p.string(), file, line_of(pcsv), pre + "profile_csv", policy);
+      s.profile = read_profile_csv(p.string(), file, toml_line(pcsv), pre + "profile_csv", policy);
       s.profile_source = *name;
-      validate_profile(s.profile, file, line_of(pcsv), pre + "profile_csv");
+      validate_profile(s.profile, file, toml_line(pcsv), pre + "profile_csv");
     }
     t.speeds.push_back(std::move(s));
   }

@@ -20,19 +20,17 @@ namespace {
 /// bootstrap block) long enough that a recording is not cut into millions of blocks.
 constexpr double kMaxHeaderRpm = 1000.0;
 
-int line_of(const toml::node* n) { return n ? static_cast<int>(n->source().begin.line) : 0; }
-
 double number(const toml::node& n, const std::string& file, const std::string& key) {
   if (auto v = n.value<double>()) {
-    if (!std::isfinite(*v)) throw_input_error(file, line_of(&n), key, "must be a finite number");
+    if (!std::isfinite(*v)) throw_input_error(file, toml_line(&n), key, "must be a finite number");
     return *v;
   }
-  throw_input_error(file, line_of(&n), key, "must be a number");
+  throw_input_error(file, toml_line(&n), key, "must be a number");
 }
 
 Eigen::Vector3d vec3(const toml::node& n, const std::string& file, const std::string& key) {
   const toml::array* a = n.as_array();
-  if (!a || a->size() != 3) throw_input_error(file, line_of(&n), key, "must be an array of 3 numbers [x, y, z]");
+  if (!a || a->size() != 3) throw_input_error(file, toml_line(&n), key, "must be an array of 3 numbers [x, y, z]");
   Eigen::Vector3d v;
   for (int i = 0; i < 3; ++i) v[i] = number(*a->get(i), file, key);
   return v;
@@ -69,7 +67,7 @@ DrumHeader parse_drum_header(const std::string& text, const std::string& path) {
   DrumHeader h;
   h.source = path;
   for (const auto& [k, v] : root)
-    if (k.str() != "drum") throw_input_error(path, line_of(&v), std::string(k.str()), "unknown table or key (allowed: [drum])");
+    if (k.str() != "drum") throw_input_error(path, toml_line(&v), std::string(k.str()), "unknown table or key (allowed: [drum])");
   const toml::table* d = root["drum"].as_table();
   if (!d) throw_input_error(path, 0, "drum", "missing [drum] table");
   for (const auto& [k, v] : *d) {
@@ -77,7 +75,7 @@ DrumHeader parse_drum_header(const std::string& text, const std::string& path) {
     const std::string name(k.str());
     if (name == "units") {
       auto s = v.value<std::string>();
-      if (!s || (*s != "m" && *s != "mm")) throw_input_error(path, line_of(&v), key, "must be \"m\" or \"mm\"");
+      if (!s || (*s != "m" && *s != "mm")) throw_input_error(path, toml_line(&v), key, "must be \"m\" or \"mm\"");
       h.units = *s;
     } else if (name == "centre") {
       h.centre = vec3(v, path, key);
@@ -87,19 +85,19 @@ DrumHeader parse_drum_header(const std::string& text, const std::string& path) {
       h.up = vec3(v, path, key);
     } else if (name == "radius") {
       h.radius = number(v, path, key);
-      if (!(h.radius > 0)) throw_input_error(path, line_of(&v), key, "must be > 0");
+      if (!(h.radius > 0)) throw_input_error(path, toml_line(&v), key, "must be > 0");
     } else if (name == "rpm") {
       h.rpm = number(v, path, key);
-      if (!(h.rpm > 0)) throw_input_error(path, line_of(&v), key, "must be > 0 (give the sense with drum.sense)");
+      if (!(h.rpm > 0)) throw_input_error(path, toml_line(&v), key, "must be > 0 (give the sense with drum.sense)");
     } else if (name == "sense") {
       auto s = v.value<std::string>();
-      if (!s || (*s != "ccw" && *s != "cw")) throw_input_error(path, line_of(&v), key, "must be \"ccw\" or \"cw\"");
+      if (!s || (*s != "ccw" && *s != "cw")) throw_input_error(path, toml_line(&v), key, "must be \"ccw\" or \"cw\"");
       h.sense = *s;
     } else if (name == "alpha_bulk") {
       h.alpha_bulk = number(v, path, key);
-      if (!(h.alpha_bulk > 0 && h.alpha_bulk < 1)) throw_input_error(path, line_of(&v), key, "must be in (0, 1)");
+      if (!(h.alpha_bulk > 0 && h.alpha_bulk < 1)) throw_input_error(path, toml_line(&v), key, "must be in (0, 1)");
     } else {
-      throw_input_error(path, line_of(&v), key,
+      throw_input_error(path, toml_line(&v), key,
            "unknown key (allowed: units, centre, radius, axis, up, rpm, sense, alpha_bulk)");
     }
   }

@@ -14,31 +14,15 @@ namespace drumcal::uq {
 
 namespace {
 
-int line_of(const toml::node* n) { return n ? static_cast<int>(n->source().begin.line) : 0; }
-
-void check_keys(const toml::table& t, const std::vector<std::string>& allowed, const std::string& file,
-                const std::string& prefix) {
-  for (const auto& [k, v] : t) {
-    if (std::find(allowed.begin(), allowed.end(), std::string(k.str())) != allowed.end()) continue;
-    std::string list;
-    for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-    throw_input_error(file, line_of(&v), prefix + std::string(k.str()), "unknown key (allowed: " + list + ")");
-  }
-}
-
 long integer(const toml::node* n, const std::string& file, const std::string& key, long lo, long hi) {
-  const auto v = toml_whole_number(n);
-  if (!v || *v < lo || *v > hi)
-    throw_input_error(file, line_of(n), key,
-                      "must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
-  return static_cast<long>(*v);
+  return static_cast<long>(toml_integer(n, file, key, lo, hi));
 }
 
 double number(const toml::node* n, const std::string& file, const std::string& key, double lo, double hi,
               const std::string& range) {
   auto v = n->value<double>();
   if (!v || !std::isfinite(*v) || *v < lo || *v > hi)
-    throw_input_error(file, line_of(n), key, "must be a number (allowed: " + range + ")");
+    throw_input_error(file, toml_line(n), key, "must be a number (allowed: " + range + ")");
   return *v;
 }
 
@@ -48,7 +32,7 @@ std::string choice(const toml::node* n, const std::string& file, const std::stri
   std::string list;
   for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
   if (!v || std::find(allowed.begin(), allowed.end(), *v) == allowed.end())
-    throw_input_error(file, line_of(n), key, "must be one of the strings (allowed: " + list + ")");
+    throw_input_error(file, toml_line(n), key, "must be one of the strings (allowed: " + list + ")");
   return *v;
 }
 
@@ -84,8 +68,8 @@ PosteriorSpec parse_posterior_spec(const std::string& text, const std::string& f
   const toml::node* pn = root.get("posterior");
   if (!pn) return s;
   const toml::table* p = pn->as_table();
-  if (!p) throw_input_error(file, line_of(pn), "posterior", "must be a table ([posterior])");
-  check_keys(*p,
+  if (!p) throw_input_error(file, toml_line(pn), "posterior", "must be a table ([posterior])");
+  check_toml_keys(*p,
              {"design_points", "validation_points", "seed", "kernel", "nugget", "chains", "burn_in",
               "draws", "discrepancy", "discrepancy_max", "check_draws", "prior"},
              file, "posterior.");
@@ -109,24 +93,24 @@ PosteriorSpec parse_posterior_spec(const std::string& text, const std::string& f
 
   if (const toml::node* an = p->get("prior")) {
     const toml::array* arr = an->as_array();
-    if (!arr) throw_input_error(file, line_of(an), pre + "prior", "must be [[posterior.prior]] tables");
+    if (!arr) throw_input_error(file, toml_line(an), pre + "prior", "must be [[posterior.prior]] tables");
     for (std::size_t i = 0; i < arr->size(); ++i) {
       const toml::table* t = (*arr)[i].as_table();
       const std::string tp = pre + "prior[" + std::to_string(i) + "].";
-      if (!t) throw_input_error(file, line_of(&(*arr)[i]), pre + "prior", "must be [[posterior.prior]] tables");
-      check_keys(*t, {"key", "kind", "mu", "sigma"}, file, tp);
+      if (!t) throw_input_error(file, toml_line(&(*arr)[i]), pre + "prior", "must be [[posterior.prior]] tables");
+      check_toml_keys(*t, {"key", "kind", "mu", "sigma"}, file, tp);
       NamedPrior np;
-      np.line = line_of(t);
+      np.line = toml_line(t);
       const toml::node* kn = t->get("key");
       if (!kn || !kn->value<std::string>()) throw_input_error(file, np.line, tp + "key", "missing: a parameter key is required");
       np.key = *kn->value<std::string>();
       if (std::find(parameter_keys.begin(), parameter_keys.end(), np.key) == parameter_keys.end()) {
         std::string list;
         for (const auto& k : parameter_keys) list += (list.empty() ? "" : ", ") + k;
-        throw_input_error(file, line_of(kn), tp + "key", "'" + np.key + "' is not a fitted parameter (allowed: " + list + ")");
+        throw_input_error(file, toml_line(kn), tp + "key", "'" + np.key + "' is not a fitted parameter (allowed: " + list + ")");
       }
       for (const auto& o : s.priors)
-        if (o.key == np.key) throw_input_error(file, line_of(kn), tp + "key", "a second prior for '" + np.key + "'");
+        if (o.key == np.key) throw_input_error(file, toml_line(kn), tp + "key", "a second prior for '" + np.key + "'");
       np.kind = "uniform";
       if (auto n = t->get("kind")) np.kind = choice(n, file, tp + "kind", {"uniform", "normal", "lognormal"});
       if (np.kind != "uniform") {

@@ -56,8 +56,7 @@ class Reader {
   Reader(std::string file) : file_(std::move(file)) {}
 
   [[noreturn]] void fail(const toml::node* n, const std::string& key, const std::string& what) const {
-    const int line = n ? static_cast<int>(n->source().begin.line) : 0;
-    throw_input_error(file_, line, key, what);
+    throw_input_error(file_, toml_line(n), key, what);
   }
 
   void check_keys(const toml::table& t, const std::string& prefix,
