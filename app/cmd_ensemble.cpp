@@ -14,6 +14,7 @@
 #include "benchmark_models.hpp"
 #include "commands.hpp"
 #include "ensemble_mpi.hpp"
+#include "parameter_key.hpp"
 #include "forward/drum_model.hpp"
 #include "common/input_error.hpp"
 #include "scene/scene_io.hpp"
@@ -51,20 +52,15 @@ void validate_drum_study(const uq::StudySpec& spec) {
   for (const auto& [k, v] : spec.fidelity.overrides) check_override(k, "fidelity.overrides");
   for (const auto& p : spec.parameters) {
     const std::string where = input_location(spec.file, p.line, "parameter.key");
-    const KeyInfo* k = find_key(p.key);
-    if (!k)
-      throw InputError(where + ": '" + p.key + "' is not a scene key (" + key_hint(p.key) + ")");
-    if (k->type != KeyType::kFloat)
-      throw InputError(where + ": '" + p.key + "' is a " + k->type_name() +
-                       " key; only float scene keys can be uncertain parameters");
+    const KeyInfo& k = float_parameter_key(p.key, where, "be uncertain parameters");
     const uq::Distribution& d = p.distribution;
     if (!d.bounded()) continue;
     const double lo = d.kind == uq::DistributionKind::kUniform ? d.p1 : d.p3;
     const double hi = d.kind == uq::DistributionKind::kUniform ? d.p2 : d.p4;
-    if (!k->in_range(lo) || !k->in_range(hi))
+    if (!k.in_range(lo) || !k.in_range(hi))
       throw InputError(input_location(spec.file, p.line, "parameter.lo") + ": the support [" +
                        format_double(lo) + ", " + format_double(hi) + "] of " + d.describe() +
-                       " leaves the allowed range of '" + p.key + "' " + k->range_text());
+                       " leaves the allowed range of '" + p.key + "' " + k.range_text());
   }
   validate_drum_fidelity(spec.base_scene, spec.overrides, spec.fidelity, spec.file);
 }

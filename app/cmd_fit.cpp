@@ -22,6 +22,7 @@
 #include "analytic_models.hpp"
 #include "commands.hpp"
 #include "fit_model.hpp"
+#include "parameter_key.hpp"
 #include "cross_validation.hpp"
 #include "engine.hpp"
 #include "fit.hpp"
@@ -100,16 +101,11 @@ void validate_parameters(const inv::FitSpec& spec, const ForwardModel& model) {
       if (p.key == "operation.rpm")
         throw InputError(where + ": 'operation.rpm' is the speed of each case (targets.speeds); it cannot "
                          "be fitted");
-      const KeyInfo* k = find_key(p.key);
-      if (!k)
-        throw InputError(where + ": '" + p.key + "' is not a scene key (" + key_hint(p.key) + ")");
-      if (k->type != KeyType::kFloat)
-        throw InputError(where + ": '" + p.key + "' is a " + k->type_name() +
-                         " key; only float scene keys can be fitted");
-      if (!k->in_range(p.lo) || !k->in_range(p.hi))
+      const KeyInfo& k = float_parameter_key(p.key, where, "be fitted");
+      if (!k.in_range(p.lo) || !k.in_range(p.hi))
         throw InputError(input_location(spec.file, p.line, "parameter[" + std::to_string(i) + "].bounds") +
                          ": [" + format_double(p.lo) + ", " + format_double(p.hi) + "] leaves the allowed range of '" +
-                         p.key + "' " + k->range_text());
+                         p.key + "' " + k.range_text());
       continue;
     }
     if (!keys.empty() && std::find(keys.begin(), keys.end(), p.key) == keys.end()) {
