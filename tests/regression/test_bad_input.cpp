@@ -21,6 +21,7 @@
 
 #include "common/atomic_file.hpp"
 #include "support/cli_run.hpp"
+#include "support/scratch_test.hpp"
 
 namespace fs = std::filesystem;
 
@@ -32,16 +33,9 @@ std::string data(const std::string& f) { return kRoot + "/tests/data/" + f; }
 using Outcome = test_support::ErrRun;
 
 /// A fresh scratch folder per test (removed at the end of the test).
-class BadInput : public ::testing::Test {
+class BadInput : public test_support::ScratchTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() / ("drumcal_bad_input_" + std::string(info->name()) + "_" +
-                                        std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
+  BadInput() : ScratchTest("bad_input") {}
 
   /// Runs `drumcal ARGS` in the scratch folder; stdout is dropped, stderr captured.
   Outcome run(const std::string& args) const { return test_support::run_in_stderr(dir_, args); }
@@ -75,8 +69,6 @@ class BadInput : public ::testing::Test {
     std::ofstream(f) << "a file, not a folder\n";
     return f;
   }
-
-  fs::path dir_;
 };
 
 }  // namespace

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "support/cli_run.hpp"
+#include "support/scratch_test.hpp"
 
 namespace fs = std::filesystem;
 
@@ -56,17 +57,9 @@ int column(const std::vector<std::string>& header, const std::string& name) {
   return -1;
 }
 
-class DrumStudies : public ::testing::Test {
+class DrumStudies : public test_support::ScratchTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() / ("drumcal_drum_studies_" + std::string(info->name()) + "_" +
-                                        std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  fs::path dir_;
+  DrumStudies() : ScratchTest("drum_studies") {}
 };
 
 }  // namespace

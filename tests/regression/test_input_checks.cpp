@@ -22,6 +22,7 @@
 #include "pept/pept_targets.hpp"
 #include "scene/schema.hpp"
 #include "support/cli_run.hpp"
+#include "support/scratch_test.hpp"
 #include "support/targets_details.hpp"
 #include "synthetic_tracer.hpp"
 
@@ -39,16 +40,9 @@ std::string q(const fs::path& p) { return "\"" + p.string() + "\""; }
 
 using Outcome = test_support::ErrRun;
 
-class InputChecks : public ::testing::Test {
+class InputChecks : public test_support::ScratchTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("drumcal_input_checks_" + std::string(info->name()) + "_" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
+  InputChecks() : ScratchTest("input_checks") {}
 
   Outcome run(const std::string& args) const { return test_support::run_in_stderr(dir_, args); }
 
@@ -84,7 +78,6 @@ class InputChecks : public ::testing::Test {
     return p;
   }
 
-  fs::path dir_;
 };
 
 const std::string kCase06 = kRoot + "/experiments/study/case06.toml";

@@ -20,6 +20,7 @@
 
 #include "common/sha256.hpp"
 #include "support/cli_run.hpp"
+#include "support/scratch_test.hpp"
 #include "support/targets_details.hpp"
 #include "synthetic_tracer.hpp"
 
@@ -39,16 +40,9 @@ nlohmann::json details_json(const fs::path& toml_path) {
   return nlohmann::json::parse(std::ifstream(details_of(toml_path)));
 }
 
-class TargetsCli : public ::testing::Test {
+class TargetsCli : public test_support::ScratchTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() / ("drumcal_targets_cli_" + std::string(info->name()) + "_" +
-                                        std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
+  TargetsCli() : ScratchTest("targets_cli") {}
 
   /// fit.toml: the analytic surrogate fitted to the 20 rpm angle of t/targets.toml (the file
   /// `drumcal targets ... --out t/targets.toml` wrote).
@@ -77,8 +71,6 @@ class TargetsCli : public ::testing::Test {
     }
     EXPECT_GE(checked, 4);
   }
-
-  fs::path dir_;
 };
 
 }  // namespace
