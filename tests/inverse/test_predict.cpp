@@ -68,13 +68,18 @@ fd_step = 1e-4
 )";
 }
 
+/// `drumcal fit` of spec(c0_per_speed) to kTargets, in d, into d/fit.
+CliRun fit_line(const fs::path& d, bool c0_per_speed) {
+  write(d / "targets.toml", kTargets);
+  write(d / "spec.toml", spec(c0_per_speed));
+  return run_cli("fit \"" + (d / "spec.toml").string() + "\" --out \"" + (d / "fit").string() + "\" --quiet", d);
+}
+
 }  // namespace
 
 TEST(Predict, LineBandHasTheKnownStandardDeviation) {
   const fs::path d = temp_dir("line");
-  write(d / "targets.toml", kTargets);
-  write(d / "spec.toml", spec(false));
-  CliRun r = run_cli("fit \"" + (d / "spec.toml").string() + "\" --out \"" + (d / "fit").string() + "\" --quiet", d);
+  CliRun r = fit_line(d, false);
   ASSERT_EQ(r.status, 0) << r.out << r.err;
   const auto fit = nlohmann::json::parse(slurp(d / "fit" / "fit.json"));
   const double c0 = fit["parameters"][0]["value"], c1 = fit["parameters"][1]["value"];
@@ -116,9 +121,7 @@ TEST(Predict, LineBandHasTheKnownStandardDeviation) {
 
 TEST(Predict, PerSpeedParameterIsRefusedAtAnotherSpeed) {
   const fs::path d = temp_dir("perspeed");
-  write(d / "targets.toml", kTargets);
-  write(d / "spec.toml", spec(true));
-  CliRun r = run_cli("fit \"" + (d / "spec.toml").string() + "\" --out \"" + (d / "fit").string() + "\" --quiet", d);
+  CliRun r = fit_line(d, true);
   ASSERT_EQ(r.status, 0) << r.out << r.err;
   r = run_cli("predict \"" + (d / "fit").string() + "\" --rpm 30 --members 0", d);
   EXPECT_EQ(r.status, 2) << r.out << r.err;
