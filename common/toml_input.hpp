@@ -56,6 +56,16 @@ inline void check_toml_keys(const toml::table& t, const std::vector<std::string>
   }
 }
 
+/// The table `key` of `root`: nullptr when absent; InputError("FILE:LINE: key 'KEY': must be a
+/// table ([KEY])") when it is not a table.
+inline const toml::table* optional_toml_table(const toml::table& root, const std::string& key,
+                                              const std::string& file) {
+  const toml::node* n = root.get(key);
+  if (!n) return nullptr;
+  if (!n->is_table()) throw_input_error(file, toml_line(n), key, "must be a table ([" + key + "])");
+  return n->as_table();
+}
+
 /// The whole number (toml_whole_number) `n` holds, in [lo, hi]; else InputError("FILE:LINE: key
 /// 'KEY': must be an integer in [LO, HI]").
 inline long long toml_integer(const toml::node* n, const std::string& file, const std::string& key, long long lo,

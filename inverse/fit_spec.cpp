@@ -12,6 +12,7 @@
 
 #include "analytic_models.hpp"
 #include "common/input_error.hpp"
+#include "common/number_format.hpp"
 #include "common/toml_input.hpp"
 #include "common/input_file.hpp"
 
@@ -21,11 +22,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string num(double v) {
-  std::ostringstream os;
-  os << v;
-  return os.str();
-}
+std::string num(double v) { return format_significant(v, 6); }
 
 double number(const toml::node* n, const std::string& file, const std::string& key) {
   auto v = n ? n->value<double>() : std::nullopt;
@@ -43,19 +40,10 @@ std::string string(const toml::node* n, const std::string& file, const std::stri
   return *v;
 }
 
-/// The table `key` of `root`: nullptr when absent, an error naming the key when it is not a table.
-const toml::table* optional_table(const toml::table& root, const std::string& key,
-                                  const std::string& file) {
-  const toml::node* n = root.get(key);
-  if (!n) return nullptr;
-  if (!n->is_table()) throw_input_error(file, toml_line(n), key, "must be a table ([" + key + "])");
-  return n->as_table();
-}
-
-/// As optional_table, for a table that must be there (`what` says what it holds).
+/// As optional_toml_table, for a table that must be there (`what` says what it holds).
 const toml::table* required_table(const toml::table& root, const std::string& key,
                                   const std::string& file, const std::string& what) {
-  const toml::table* t = optional_table(root, key, file);
+  const toml::table* t = optional_toml_table(root, key, file);
   if (!t) throw_input_error(file, 0, key, "missing: a [" + key + "] table with " + what + " is required");
   return t;
 }
@@ -177,7 +165,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
   }
 
   // [weights]
-  if (const toml::table* w = optional_table(root, "weights", file)) {
+  if (const toml::table* w = optional_toml_table(root, "weights", file)) {
     check_toml_keys(*w, {"angle", "profile", "active_layer", "normalise_groups"}, file, "weights.");
     if (const toml::node* n = w->get("normalise_groups")) {
       const auto* b = n->as_boolean();
@@ -199,7 +187,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
   }
 
   // [adequacy]
-  if (const toml::table* a = optional_table(root, "adequacy", file)) {
+  if (const toml::table* a = optional_toml_table(root, "adequacy", file)) {
     check_toml_keys(*a, {"reduced_chi2_threshold", "slope_sigmas"}, file, "adequacy.");
     if (auto n = a->get("reduced_chi2_threshold")) {
       s.reduced_chi2_threshold = number(n, file, "adequacy.reduced_chi2_threshold");
@@ -283,7 +271,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
   }
 
   // [optimizer]
-  if (const toml::table* o = optional_table(root, "optimizer", file)) {
+  if (const toml::table* o = optional_toml_table(root, "optimizer", file)) {
     auto& op = s.optimizer;
     check_toml_keys(*o,
                {"name", "max_evaluations", "max_iterations", "function_tolerance",
@@ -348,7 +336,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
   }
 
   // [fidelity]
-  if (const toml::table* f = optional_table(root, "fidelity", file)) {
+  if (const toml::table* f = optional_toml_table(root, "fidelity", file)) {
     check_toml_keys(*f, {"name", "overrides", "cold_overrides", "warm_starts"}, file, "fidelity.");
     if (auto n = f->get("name")) s.fidelity.name = string(n, file, "fidelity.name");
     if (auto n = f->get("overrides")) s.fidelity.overrides = override_list(n, file, "fidelity.overrides");

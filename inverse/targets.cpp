@@ -60,15 +60,6 @@ std::string get_string(const toml::table& t, const std::string& key, const std::
 /// Shortest text of a number for messages ("-0.5", not std::to_string's "-0.500000").
 std::string num(double v) { return format_significant(v, 10); }
 
-/// The node `key` of `root` as a table (nullptr when absent); an error naming it otherwise.
-const toml::table* optional_table(const toml::table& root, const std::string& key,
-                                  const std::string& file) {
-  const toml::node* n = root.get(key);
-  if (!n) return nullptr;
-  if (!n->is_table()) throw_input_error(file, toml_line(n), key, "must be a table ([" + key + "])");
-  return n->as_table();
-}
-
 struct SigmaPolicy {
   double abs_m_s = 0.01;
   double rel = 0.05;
@@ -184,7 +175,7 @@ Targets parse_targets(const std::string& text, const std::string& file,
   Targets t;
   t.file = file;
 
-  if (const toml::table* pv = optional_table(root, "provenance", file)) {
+  if (const toml::table* pv = optional_toml_table(root, "provenance", file)) {
     check_toml_keys(*pv, {"label", "source", "how", "date", "files", "uncertainty_policy", "details", "details_sha256"}, file,
                "provenance.");
     const int l = toml_line(pv);
@@ -217,7 +208,7 @@ Targets parse_targets(const std::string& text, const std::string& file,
   }
 
   SigmaPolicy policy;
-  if (const toml::table* u = optional_table(root, "uncertainty", file)) {
+  if (const toml::table* u = optional_toml_table(root, "uncertainty", file)) {
     check_toml_keys(*u, {"profile_sigma_abs_m_s", "profile_sigma_rel", "profile_use_stderr"}, file,
                "uncertainty.");
     if (auto v = get_optional_number(*u, "profile_sigma_abs_m_s", file,
