@@ -3,20 +3,16 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <sstream>
 #include <unordered_map>
+
+#include "common/number_format.hpp"
 
 namespace drumcal {
 namespace {
 
 constexpr double kRadToDeg = 180.0 / kPi;
 
-std::string fmt(double v) {
-  std::ostringstream os;
-  os.precision(4);
-  os << v;
-  return os.str();
-}
+std::string fmt(double v) { return format_significant(v, 4); }
 
 double sign_of(double omega) { return omega < 0 ? -1.0 : 1.0; }
 
