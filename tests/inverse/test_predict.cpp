@@ -20,6 +20,7 @@
 #include <unistd.h>
 
 #include "support/cli_run.hpp"
+#include "support/parabola_targets.hpp"
 
 namespace fs = std::filesystem;
 
@@ -37,23 +38,7 @@ const std::string kRoot = DRUMCAL_SOURCE_ROOT;
 
 void write(const fs::path& p, const std::string& text) { std::ofstream(p) << text; }
 
-const char* kTargets = R"(
-[provenance]
-source = "test"
-how = "closed-form values"
-[[speed]]
-rpm = 20
-angle_of_repose_deg = 24.0
-angle_sigma_deg = 0.5
-[[speed]]
-rpm = 40
-angle_of_repose_deg = 36.0
-angle_sigma_deg = 0.5
-[[speed]]
-rpm = 60
-angle_of_repose_deg = 56.0
-angle_sigma_deg = 0.5
-)";
+const std::string kTargets = test_support::parabola_targets(false);
 
 std::string spec(bool c0_per_speed) {
   return std::string(R"(
@@ -83,13 +68,18 @@ fd_step = 1e-4
 )";
 }
 
+/// `drumcal fit` of spec(c0_per_speed) to kTargets, in d, into d/fit.
+CliRun fit_line(const fs::path& d, bool c0_per_speed) {
+  write(d / "targets.toml", kTargets);
+  write(d / "spec.toml", spec(c0_per_speed));
+  return run_cli("fit \"" + (d / "spec.toml").string() + "\" --out \"" + (d / "fit").string() + "\" --quiet", d);
+}
+
 }  // namespace
 
 TEST(Predict, LineBandHasTheKnownStandardDeviation) {
   const fs::path d = temp_dir("line");
-  write(d / "targets.toml", kTargets);
-  write(d / "spec.toml", spec(false));
-  CliRun r = run_cli("fit \"" + (d / "spec.toml").string() + "\" --out \"" + (d / "fit").string() + "\" --quiet", d);
+  CliRun r = fit_line(d, false);
   ASSERT_EQ(r.status, 0) << r.out << r.err;
   const auto fit = nlohmann::json::parse(slurp(d / "fit" / "fit.json"));
   const double c0 = fit["parameters"][0]["value"], c1 = fit["parameters"][1]["value"];
@@ -131,9 +121,7 @@ TEST(Predict, LineBandHasTheKnownStandardDeviation) {
 
 TEST(Predict, PerSpeedParameterIsRefusedAtAnotherSpeed) {
   const fs::path d = temp_dir("perspeed");
-  write(d / "targets.toml", kTargets);
-  write(d / "spec.toml", spec(true));
-  CliRun r = run_cli("fit \"" + (d / "spec.toml").string() + "\" --out \"" + (d / "fit").string() + "\" --quiet", d);
+  CliRun r = fit_line(d, true);
   ASSERT_EQ(r.status, 0) << r.out << r.err;
   r = run_cli("predict \"" + (d / "fit").string() + "\" --rpm 30 --members 0", d);
   EXPECT_EQ(r.status, 2) << r.out << r.err;

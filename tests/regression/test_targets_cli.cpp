@@ -20,6 +20,7 @@
 
 #include "common/sha256.hpp"
 #include "support/cli_run.hpp"
+#include "support/scratch_test.hpp"
 #include "support/targets_details.hpp"
 #include "synthetic_tracer.hpp"
 
@@ -39,16 +40,17 @@ nlohmann::json details_json(const fs::path& toml_path) {
   return nlohmann::json::parse(std::ifstream(details_of(toml_path)));
 }
 
-class TargetsCli : public ::testing::Test {
+class TargetsCli : public test_support::ScratchTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() / ("drumcal_targets_cli_" + std::string(info->name()) + "_" +
-                                        std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+  TargetsCli() : ScratchTest("targets_cli") {}
+
+  /// fit.toml: the analytic surrogate fitted to the 20 rpm angle of t/targets.toml (the file
+  /// `drumcal targets ... --out t/targets.toml` wrote).
+  void write_fit_spec() const {
+    std::ofstream(dir_ / "fit.toml") << "[model]\nname = \"drum_surrogate\"\n[targets]\nfile = \"t/targets.toml\"\n"
+                                        "speeds = [20]\n[[parameter]]\nkey = \"wall.friction_angle_deg\"\n"
+                                        "bounds = [5.0, 60.0]\nstart = 30.0\n";
   }
-  void TearDown() override { fs::remove_all(dir_); }
 
   /// The known answers of a rigid bed at 30 degrees, read from the JSON `drumcal targets` wrote.
   static void expect_rigid_bed(const nlohmann::json& speed, const std::string& sense) {
@@ -69,8 +71,6 @@ class TargetsCli : public ::testing::Test {
     }
     EXPECT_GE(checked, 4);
   }
-
-  fs::path dir_;
 };
 
 }  // namespace
@@ -126,9 +126,7 @@ TEST_F(TargetsCli, ItsTargetsFileIsFittedWithVerifiedChecksums) {
   std::ofstream(hdr) << "[drum]\nunits = \"mm\"\nradius = 50.0\nrpm = 20.0\n";
   ASSERT_EQ(run_in(dir_, "targets tracer.csv --drum drum.toml --bootstrap 20 --no-plots --out t/targets.toml").status, 0);
   // The fit reads the targets file like any other (inverse/targets.hpp) on the analytic surrogate.
-  std::ofstream(dir_ / "fit.toml") << "[model]\nname = \"drum_surrogate\"\n[targets]\nfile = \"t/targets.toml\"\n"
-                                      "speeds = [20]\n[[parameter]]\nkey = \"wall.friction_angle_deg\"\n"
-                                      "bounds = [5.0, 60.0]\nstart = 30.0\n";
+  write_fit_spec();
   const Outcome f = run_in(dir_, "fit fit.toml --out fitout");
   ASSERT_EQ(f.status, 0) << f.out;
   // The tracer file and the details document.
@@ -209,9 +207,7 @@ TEST_F(TargetsCli, AppendCommitsANewDetailsFileAndRemovesTheOldOne) {
   EXPECT_EQ(t2["speed"].as_array()->size(), 2u);
 
   // The fit's reader verifies the pair; a changed details file is reported.
-  std::ofstream(dir_ / "fit.toml") << "[model]\nname = \"drum_surrogate\"\n[targets]\nfile = \"t/targets.toml\"\n"
-                                      "speeds = [20]\n[[parameter]]\nkey = \"wall.friction_angle_deg\"\n"
-                                      "bounds = [5.0, 60.0]\nstart = 30.0\n";
+  write_fit_spec();
   const Outcome f = run_in(dir_, "fit fit.toml --out fitout");
   ASSERT_EQ(f.status, 0) << f.out;
   EXPECT_NE(f.out.find("(3 file checksum(s) verified)"), std::string::npos) << f.out;
