@@ -328,3 +328,32 @@ TEST(CoupledPartFilled, GridSequencingCarriesCaseSixToFinerGrids) {
     xc = x_ns;
   }
 }
+
+TEST(CoupledPartFilled, CaseSixAtFortyTwoAndSixtyFiveRpmByContinuationInSpeed) {
+  // From the continued 20 rpm state, continuation in the drum speed to 42 and then 65 rpm; the
+  // scene's speed-dependent k_lo (0.35 / 0.40 / 0.50 s) moves linearly with the speed between
+  // the two end scenes, so each end point is case 06 at that speed.
+  const ContinuedCase& c = case06_by_continuation();
+  ASSERT_TRUE(c.continuation.converged) << c.continuation.reason;
+  Eigen::VectorXd x = c.x;
+  Scene from = c.scene;
+  for (double rpm : {42.0, 65.0}) {
+    const Scene to = part_filled_scene({"operation.rpm=" + std::to_string(rpm)});
+    auto solve = [&](double s, Eigen::VectorXd& xs) {
+      Scene sc = to;
+      sc.operation.rpm = from.operation.rpm + s * (to.operation.rpm - from.operation.rpm);
+      sc.models.friction.k_lo = from.models.friction.k_lo + s * (to.models.friction.k_lo - from.models.friction.k_lo);
+      return steady_newton(sc, c.mesh, c.volume, 1.0, xs);
+    };
+    const auto t0 = std::chrono::steady_clock::now();
+    const ContinuationReport cr = continue_in_parameter(solve, x, ContinuationOptions{});
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::printf("[coupled speed continuation] %.0f -> %.0f rpm (k_lo %.2f -> %.2f s): %s, %zu steps (%d failed), %d "
+                "Newton iterations, %.1f s, angle %.3f deg\n", from.operation.rpm, rpm, from.models.friction.k_lo,
+                to.models.friction.k_lo, cr.converged ? "reached" : cr.reason.c_str(), cr.s.size(), cr.failed_steps,
+                cr.newton_iterations, secs, cr.converged ? angle_of(to, c.mesh, x) : NAN);
+    std::fflush(stdout);
+    ASSERT_TRUE(cr.converged) << cr.reason;
+    from = to;
+  }
+}
