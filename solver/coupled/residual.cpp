@@ -91,6 +91,48 @@ std::vector<CellClosures> Residual::closures(const Eigen::VectorXd& x) const {
   return out;
 }
 
+void Residual::add_wall_forces(const Eigen::VectorXd& x, const std::vector<CellClosures>& k, Eigen::VectorXd& F) const {
+  const DrumMesh& m = d_.mesh();
+  const Scene& s = d_.scene();
+  const auto& reg = s.numerics.regularisation;
+  auto alpha = [&](int c) { return smooth_alpha_floor(x[kVars * c], reg.coupled_alpha_floor_width); };
+  // Wall faces: no mass flux; the wall's normal reaction (p_s and the normal viscous stress) and
+  // its tangential traction (no-slip: the viscous stress to the wall velocity; Johnson-Jackson:
+  // Eq. 26 at the slip extrapolated to the face with the cell's gradient).
+  for (int fi : m.wall_faces()) {
+    const Face& fc = m.face(fi);
+    const int P = fc.owner;
+    const double L = fc.length, aP = alpha(P);
+    const Eigen::Vector2d nrm = fc.normal, t(-nrm.y(), nrm.x());
+    const Eigen::Vector2d uP = velocity(x, P), uw = d_.wall_velocity(fc.centre);
+    const Eigen::Vector2d r = fc.centre - m.centroid(P);
+    Eigen::Vector2d force = -k[P].p_s * L * nrm;
+    // Share of the scene's wall in the face force (DiscretisationOptions::wall_homotopy); the
+    // rest is the no-slip wall's.
+    const double hom = d_.wall_kind() == WallKind::NoSlip ? 0.0 : d_.options().wall_homotopy;
+    if (hom < 1.0) {
+      Eigen::Matrix2d G = k[P].grad_u;
+      G += ((uw - uP) / fc.dist - G * nrm) * nrm.transpose();
+      force += (1.0 - hom) * (solids_stress(G, aP * k[P].mu, aP * k[P].lambda) * nrm * L);
+    }
+    if (hom > 0.0) {
+      const Eigen::Matrix2d tau = solids_stress(k[P].grad_u, aP * k[P].mu, aP * k[P].lambda);
+      Eigen::Vector2d wall_force = nrm.dot(tau * nrm) * L * nrm;
+      if (d_.wall_kind() == WallKind::JohnsonJackson) {
+        // numerics.wall_slip_extrapolation: the slip at the face (cell value + gradient . r) or at the cell centre
+        const Eigen::Vector2d u_wall_side = s.numerics.wall_slip_extrapolation ? Eigen::Vector2d(uP + k[P].grad_u * r) : uP;
+        const double slip = (u_wall_side - uw).dot(t);
+        const double n_f = d_.wall_normal_stress() == WallNormalStress::FrictionalPressure ? k[P].p_fr : k[P].p_kin;
+        const WallResponse wr = d_.wall().evaluate({aP, k[P].g0, k[P].theta, slip, n_f});
+        wall_force += wr.tau * L * t;
+      }
+      force += hom * wall_force;
+    }
+    F[kVars * P + 1] += force.x();
+    F[kVars * P + 2] += force.y();
+  }
+}
+
 void Residual::evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& F, const BackwardEulerTerms* be) const {
   const DrumMesh& m = d_.mesh();
   const Scene& s = d_.scene();
@@ -145,40 +187,7 @@ void Residual::evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& F, const Back
     add_force(N, -force);
   }
 
-  // Wall faces: no mass flux; the wall's normal reaction (p_s and the normal viscous stress) and
-  // its tangential traction (no-slip: the viscous stress to the wall velocity; Johnson-Jackson:
-  // Eq. 26 at the slip extrapolated to the face with the cell's gradient).
-  for (int fi : m.wall_faces()) {
-    const Face& fc = m.face(fi);
-    const int P = fc.owner;
-    const double L = fc.length, aP = alpha(P);
-    const Eigen::Vector2d nrm = fc.normal, t(-nrm.y(), nrm.x());
-    const Eigen::Vector2d uP = velocity(x, P), uw = d_.wall_velocity(fc.centre);
-    const Eigen::Vector2d r = fc.centre - m.centroid(P);
-    Eigen::Vector2d force = -k[P].p_s * L * nrm;
-    // Share of the scene's wall in the face force (DiscretisationOptions::wall_homotopy); the
-    // rest is the no-slip wall's.
-    const double hom = d_.wall_kind() == WallKind::NoSlip ? 0.0 : d_.options().wall_homotopy;
-    if (hom < 1.0) {
-      Eigen::Matrix2d G = k[P].grad_u;
-      G += ((uw - uP) / fc.dist - G * nrm) * nrm.transpose();
-      force += (1.0 - hom) * (solids_stress(G, aP * k[P].mu, aP * k[P].lambda) * nrm * L);
-    }
-    if (hom > 0.0) {
-      const Eigen::Matrix2d tau = solids_stress(k[P].grad_u, aP * k[P].mu, aP * k[P].lambda);
-      Eigen::Vector2d wall_force = nrm.dot(tau * nrm) * L * nrm;
-      if (d_.wall_kind() == WallKind::JohnsonJackson) {
-        // numerics.wall_slip_extrapolation: the slip at the face (cell value + gradient . r) or at the cell centre
-        const Eigen::Vector2d u_wall_side = s.numerics.wall_slip_extrapolation ? Eigen::Vector2d(uP + k[P].grad_u * r) : uP;
-        const double slip = (u_wall_side - uw).dot(t);
-        const double n_f = d_.wall_normal_stress() == WallNormalStress::FrictionalPressure ? k[P].p_fr : k[P].p_kin;
-        const WallResponse wr = d_.wall().evaluate({aP, k[P].g0, k[P].theta, slip, n_f});
-        wall_force += wr.tau * L * t;
-      }
-      force += hom * wall_force;
-    }
-    add_force(P, force);
-  }
+  add_wall_forces(x, k, F);
 
   // Cells: gravity, the Brinkman sink, backward-Euler accumulation.
   const Eigen::Vector2d g = d_.options().gravity;

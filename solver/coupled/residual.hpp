@@ -63,6 +63,9 @@ class Residual {
   const Discretisation& discretisation() const { return d_; }
 
  private:
+  /// The wall faces' forces on their cells' momentum rows (evaluate()'s wall-face kernel).
+  void add_wall_forces(const Eigen::VectorXd& x, const std::vector<CellClosures>& k, Eigen::VectorXd& F) const;
+
   const Discretisation& d_;
   double volume_;
 };
