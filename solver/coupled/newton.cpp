@@ -3,6 +3,8 @@
 #include <chrono>
 #include <cmath>
 
+#include <Eigen/SparseLU>
+
 #include "linear/klu_refactor_lu.hpp"
 
 namespace drumcal::coupled {
@@ -207,6 +209,124 @@ ContinuationReport continue_in_parameter(const std::function<NewtonReport(double
     if (n.iterations <= opt.easy_iterations) ds = std::min(opt.ds_max, step * opt.grow);
   }
   rep.converged = true;
+  return rep;
+}
+
+ArclengthReport continue_affine_homotopy(const Residual& F0, const Residual& F1, Eigen::VectorXd& x, double s,
+                                         const Eigen::VectorXd& x_prev, double s_prev, double s_end,
+                                         const ArclengthOptions& opt) {
+  ArclengthReport rep;
+  const Eigen::VectorXd rs = F0.row_scale(), us = F0.unknown_scale();
+  const Eigen::Index n = x.size();
+  auto F = [&](const Eigen::VectorXd& xv, double sv) -> Eigen::VectorXd { return (1 - sv) * F0(xv) + sv * F1(xv); };
+  auto norm = [&](const Eigen::VectorXd& Fv) { return Fv.cwiseQuotient(rs).lpNorm<Eigen::Infinity>(); };
+  ColouredJacobian J0(F0), J1(F1);
+  // Scaled tangent (dx / us, ds), unit length, from the secant of the last two points.
+  auto secant = [&](const Eigen::VectorXd& xa, double sa, const Eigen::VectorXd& xb, double sb) {
+    Eigen::VectorXd t(n + 1);
+    t.head(n) = (xb - xa).cwiseQuotient(us);
+    t[n] = sb - sa;
+    return Eigen::VectorXd(t / t.norm());
+  };
+  Eigen::VectorXd t = secant(x_prev, s_prev, x, s);
+  const double dir_end = s_end >= s ? 1.0 : -1.0;
+  double ds = opt.ds0;
+  rep.s.push_back(s);
+  double last_sign = t[n] >= 0 ? 1.0 : -1.0;
+  // Corrector from the predicted point (xp, sp); on success xc, sc hold the point on the branch.
+  auto correct = [&](Eigen::VectorXd& xc, double& sc, const Eigen::VectorXd& xp, double sp, int& iters,
+                     bool pin_s) -> bool {
+    for (iters = 0; iters < opt.max_corrector_iterations; ++iters) {
+      const Eigen::VectorXd Fv = F(xc, sc);
+      const double r = norm(Fv);
+      if (!std::isfinite(r)) return false;
+      const double g = pin_s ? 0.0 : t.head(n).dot((xc - xp).cwiseQuotient(us)) + t[n] * (sc - sp);
+      if (r <= opt.tol && std::abs(g) <= 1e-10) return true;
+      double t0 = now_s();
+      const Eigen::SparseMatrix<double> Ja = J0.evaluate(xc), Jb = J1.evaluate(xc);
+      Eigen::SparseMatrix<double> Js = (1 - sc) * Ja + sc * Jb;
+      rep.jacobian_s += now_s() - t0;
+      const Eigen::VectorXd Fs = F1(xc) - F0(xc);  // dF/ds of the affine homotopy
+      // Bordered system in the scaled unknowns: [J diag(us), Fs; t_x^T, t_s] [dy; ds] = -[F; g]
+      // (or ds = 0 when s is pinned), solved as one sparse LU. Eigen's SparseLU rather than the
+      // project's KLU wrapper: the border adds a dense row and column, and the wrapper's pivot
+      // reuse is tuned to J's own pattern; these solves are few (tens per fold).
+      std::vector<Eigen::Triplet<double>> trip;
+      trip.reserve(Js.nonZeros() + 2 * n + 1);
+      for (int k = 0; k < Js.outerSize(); ++k)
+        for (Eigen::SparseMatrix<double>::InnerIterator it(Js, k); it; ++it)
+          trip.emplace_back(it.row(), it.col(), it.value() * us[it.col()]);
+      for (Eigen::Index i = 0; i < n; ++i) {
+        if (!pin_s && Fs[i] != 0.0) trip.emplace_back(i, n, Fs[i]);
+        if (!pin_s) trip.emplace_back(n, i, t[i]);
+      }
+      trip.emplace_back(n, n, pin_s ? 1.0 : t[n]);
+      Eigen::SparseMatrix<double> B(n + 1, n + 1);
+      B.setFromTriplets(trip.begin(), trip.end());
+      t0 = now_s();
+      Eigen::SparseLU<Eigen::SparseMatrix<double>> lu;
+      lu.compute(B);
+      if (lu.info() != Eigen::Success) return false;
+      Eigen::VectorXd rhs(n + 1);
+      rhs.head(n) = -Fv;
+      rhs[n] = -g;
+      const Eigen::VectorXd d = lu.solve(rhs);
+      rep.factorisation_s += now_s() - t0;
+      ++rep.newton_iterations;
+      xc += d.head(n).cwiseProduct(us);
+      if (!pin_s) sc += d[n];
+    }
+    return norm(F(xc, sc)) <= opt.tol;
+  };
+  while (static_cast<int>(rep.s.size()) <= opt.max_steps) {
+    const Eigen::VectorXd xp = x + ds * t.head(n).cwiseProduct(us);
+    const double sp = s + ds * t[n];
+    Eigen::VectorXd xc = xp;
+    double sc = sp;
+    int iters = 0;
+    if (!correct(xc, sc, xp, sp, iters, false)) {
+      ++rep.failed_steps;
+      ds *= 0.5;
+      if (ds < opt.ds_min) {
+        rep.reason = "arclength step below ds_min at s = " + std::to_string(s);
+        rep.s_out = s;
+        return rep;
+      }
+      continue;
+    }
+    if (dir_end * (sc - s_end) >= 0.0) {
+      // Crossed s_end: steady Newton at s_end from the state interpolated between s and sc.
+      const double w = (s_end - s) / (sc - s);
+      Eigen::VectorXd xe = (1 - w) * x + w * xc;
+      double se = s_end;
+      if (correct(xe, se, xe, se, iters, true)) {
+        x = xe;
+        rep.s.push_back(s_end);
+        rep.s_out = s_end;
+        rep.converged = true;
+        return rep;
+      }
+      ++rep.failed_steps;
+      ds *= 0.5;
+      if (ds < opt.ds_min) {
+        rep.reason = "no solution at s_end from the bracketing points";
+        rep.s_out = s;
+        return rep;
+      }
+      continue;
+    }
+    const Eigen::VectorXd t_new = secant(x, s, xc, sc);
+    const double sign = t_new[n] >= 0 ? 1.0 : -1.0;
+    if (sign != last_sign) ++rep.turning_points;
+    last_sign = sign;
+    t = t_new;
+    x = xc;
+    s = sc;
+    rep.s.push_back(s);
+    if (iters <= opt.easy_iterations) ds = std::min(opt.ds_max, ds * opt.grow);
+  }
+  rep.reason = "s_end not reached in " + std::to_string(opt.max_steps) + " steps (s = " + std::to_string(s) + ")";
+  rep.s_out = s;
   return rep;
 }
 

@@ -96,6 +96,30 @@ struct ContinuationReport {
   double jacobian_s = 0, factorisation_s = 0;
   std::string reason;
 };
+/// Pseudo-arclength continuation (Keller 1977) along an affine homotopy F(x; s) = (1 - s) F0(x) +
+/// s F1(x), e.g. the wall homotopy (F0 at wall_homotopy 0, F1 at 1), from s of the two converged
+/// points (x_prev, s_prev) and (x, s) to s = s_end. The arclength is measured in the scaled unknowns
+/// (x / unknown_scale, s). Each step predicts along the secant tangent t and corrects with Newton
+/// on the bordered system [J, dF/ds; t_x^T, t_s] so the branch can turn at a fold (where
+/// natural-parameter continuation stalls). When a step crosses s_end, steady Newton at s_end
+/// starts from the interpolated state. x holds the last converged state, s_out its s.
+struct ArclengthOptions {
+  double ds0 = 1e-3, ds_min = 1e-6, ds_max = 0.05;  ///< arclength step in scaled units
+  double grow = 1.5;
+  int easy_iterations = 5, max_corrector_iterations = 10, max_steps = 400;
+  double tol = 1e-8;  ///< scaled max norm of F
+};
+struct ArclengthReport {
+  bool converged = false;          ///< reached s_end with F(x; s_end) = 0
+  std::vector<double> s;           ///< s of every accepted point
+  int failed_steps = 0, newton_iterations = 0, turning_points = 0;  ///< turning points: sign changes of ds
+  double s_out = 0, jacobian_s = 0, factorisation_s = 0;
+  std::string reason;
+};
+ArclengthReport continue_affine_homotopy(const Residual& F0, const Residual& F1, Eigen::VectorXd& x, double s,
+                                         const Eigen::VectorXd& x_prev, double s_prev, double s_end,
+                                         const ArclengthOptions& opt);
+
 ContinuationReport continue_in_parameter(const std::function<NewtonReport(double s, Eigen::VectorXd& x)>& solve,
                                          Eigen::VectorXd& x, const ContinuationOptions& opt);
 

@@ -14,6 +14,7 @@
 #include <functional>
 
 #include "core/two_fluid_solver.hpp"
+#include "coupled/jacobian.hpp"
 #include "coupled/newton.hpp"
 #include "diagnostics/bed_diagnostics.hpp"
 #include "scene/scene_io.hpp"
@@ -355,5 +356,95 @@ TEST(CoupledPartFilled, CaseSixAtFortyTwoAndSixtyFiveRpmByContinuationInSpeed) {
     std::fflush(stdout);
     ASSERT_TRUE(cr.converged) << cr.reason;
     from = to;
+  }
+}
+
+TEST(CoupledPartFilled, SmallestSingularValueAlongTheWallContinuationAtFortyTwoRpm) {
+  // Where the wall continuation at 42 rpm stalls (s = 0.787, docs/coupled-step.md finding 18):
+  // the smallest singular value of the scaled steady Jacobian (rows by row_scale, columns by
+  // unknown_scale) at every accepted s. It falls towards 0 at a fold; it stays away from 0 at a
+  // kink of the residual.
+  const Scene scene = part_filled_scene({"operation.rpm=42"});
+  const DrumMesh mesh = DrumMesh::build(scene.drum.radius(), scene.numerics.cell_size_m);
+  DiscretisationOptions o0;
+  o0.wall_homotopy = 0.0;
+  const Discretisation d0(scene, mesh, o0);
+  Eigen::VectorXd x = lithostatic_start(scene, d0);
+  const double volume = solids_volume(mesh, x);
+  const MarchReport m = march_to_steady(Residual(d0, volume), x, MarchOptions{});
+  ASSERT_TRUE(m.converged) << m.reason;
+  std::vector<std::pair<double, double>> sigma;
+  auto solve = [&](double s, Eigen::VectorXd& xs) {
+    const NewtonReport rep = steady_newton(scene, mesh, volume, s, xs);
+    if (rep.converged) {
+      DiscretisationOptions o;
+      o.wall_homotopy = s;
+      const Discretisation d(scene, mesh, o);
+      const Residual R(d, volume);
+      ColouredJacobian J(R);
+      const Eigen::VectorXd rs = R.row_scale(), us = R.unknown_scale();
+      const Eigen::MatrixXd A = rs.cwiseInverse().asDiagonal() * Eigen::MatrixXd(J.evaluate(xs)) * us.asDiagonal();
+      const Eigen::BDCSVD<Eigen::MatrixXd> svd(A);
+      const double smin = svd.singularValues().tail(1)(0);
+      sigma.emplace_back(s, smin);
+      std::printf("[coupled fold check] s = %.5f: smallest singular value %.3e (largest %.3e), angle %.2f deg\n", s, smin,
+                  svd.singularValues()(0), angle_of(scene, mesh, xs));
+      std::fflush(stdout);
+    }
+    return rep;
+  };
+  const ContinuationReport c = continue_in_parameter(solve, x, ContinuationOptions{});
+  std::printf("[coupled fold check] %s\n", c.converged ? "reached s = 1" : c.reason.c_str());
+  ASSERT_GE(sigma.size(), 2u);
+  EXPECT_GT(sigma.back().second, 0.0);
+}
+
+TEST(CoupledPartFilled, ArclengthContinuationFollowsTheWallBranchPastItsFoldAtFortyTwoRpm) {
+  // Natural continuation in the wall homotopy stalls at the fold s* = 0.787 (42 rpm, 10 mm; the
+  // smallest singular value falls as sqrt(s* - s)). Pseudo-arclength continuation from its last
+  // two points follows the branch round the fold; the test reports whether it reaches s = 1
+  // (DRUMCAL_COUPLED_ARC_STEPS: the step budget, default 400).
+  const Scene scene = part_filled_scene({"operation.rpm=42"});
+  const DrumMesh mesh = DrumMesh::build(scene.drum.radius(), scene.numerics.cell_size_m);
+  DiscretisationOptions o0, o1;
+  o0.wall_homotopy = 0.0;
+  o1.wall_homotopy = 1.0;
+  const Discretisation d0(scene, mesh, o0), d1(scene, mesh, o1);
+  Eigen::VectorXd x = lithostatic_start(scene, d0);
+  const double volume = solids_volume(mesh, x);
+  const MarchReport m = march_to_steady(Residual(d0, volume), x, MarchOptions{});
+  ASSERT_TRUE(m.converged) << m.reason;
+  std::vector<std::pair<double, Eigen::VectorXd>> points;
+  auto solve = [&](double s, Eigen::VectorXd& xs) {
+    const NewtonReport rep = steady_newton(scene, mesh, volume, s, xs);
+    if (rep.converged) points.emplace_back(s, xs);
+    return rep;
+  };
+  const ContinuationReport c = continue_in_parameter(solve, x, ContinuationOptions{});
+  std::printf("[coupled arclength] natural continuation: %s\n", c.converged ? "reached s = 1" : c.reason.c_str());
+  if (c.converged) return;
+  ASSERT_GE(points.size(), 2u);
+  const auto& [s_prev, x_prev] = points[points.size() - 2];
+  const auto& [s_last, x_last] = points.back();
+  Eigen::VectorXd xa = x_last;
+  const Residual R0(d0, volume), R1(d1, volume);
+  const auto t0 = std::chrono::steady_clock::now();
+  ArclengthOptions ao;
+  if (const char* steps = std::getenv("DRUMCAL_COUPLED_ARC_STEPS")) ao.max_steps = std::atoi(steps);
+  const ArclengthReport a = continue_affine_homotopy(R0, R1, xa, s_last, x_prev, s_prev, 1.0, ao);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  double s_min = 1, s_max = 0;
+  for (double v : a.s) {
+    s_min = std::min(s_min, v);
+    s_max = std::max(s_max, v);
+  }
+  std::printf("[coupled arclength] from s = %.5f: %s; %zu points, s in [%.4f, %.4f], %d turning points, %d failed steps, "
+              "%d Newton iterations, %.1f s (Jacobians %.1f s, LU %.1f s), last s = %.5f, angle %.2f deg\n", s_last,
+              a.converged ? "reached s = 1" : a.reason.c_str(), a.s.size(), s_min, s_max, a.turning_points,
+              a.failed_steps, a.newton_iterations, secs, a.jacobian_s, a.factorisation_s, a.s_out,
+              angle_of(scene, mesh, xa));
+  if (a.converged) {
+    Eigen::VectorXd check = xa;
+    EXPECT_LE(steady_newton(scene, mesh, volume, 1.0, check).residual_history.front(), 1e-8);
   }
 }
