@@ -37,6 +37,15 @@ std::string result_json(const Scene& scene, const RunResult& r) {
     j["steady_spinup_steps"] = r.steady_spinup_steps;
     j["steady_residual_history"] = r.steady_residual_history;
   }
+  if (r.coupled.attempted) {
+    const CoupledStepReport& c = r.coupled;
+    j["coupled_step"] = {{"converged", c.converged}, {"route", c.route}, {"newton_iterations", c.newton_iterations},
+                         {"continuation_steps", c.continuation_steps}, {"march_steps", c.march_steps},
+                         {"scaled_residual", std::isfinite(c.scaled_residual) ? nlohmann::json(c.scaled_residual) : nlohmann::json()}, {"jacobian_s", c.jacobian_s},
+                         {"factorisation_s", c.factorisation_s}, {"wall_time_s", c.wall_time_s},
+                         {"gas_phase", "left out by the coupled step"}};
+    if (!c.reason.empty()) j["coupled_step"]["reason"] = c.reason;
+  }
   if (!r.steady_note.empty()) j["steadiness"] = r.steady_note;
   j["scene"] = scene.source_file;
   j["rpm"] = scene.operation.rpm;

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "core/coupled_steady.hpp"
 #include "core/steady_solver.hpp"
 #include "scene/choices.hpp"
 #include "common/progress.hpp"
@@ -61,7 +62,8 @@ bool initialise_run(TwoFluidSolver& solver, const Scene& scene, const RunOptions
   return false;
 }
 
-RunResult run_steady(const Scene& scene, const RunOptions& options) {
+namespace {
+RunResult run_steady_segregated(const Scene& scene, const RunOptions& options) {
   const auto t_start = std::chrono::steady_clock::now();
   TwoFluidSolver solver(scene);
   const bool warm = initialise_run(solver, scene, options);
@@ -106,6 +108,56 @@ RunResult run_steady(const Scene& scene, const RunOptions& options) {
   res.steady_method = sr.method;
   res.steady_spinup_steps = sr.spinup_steps;
   res.steady_residual_history = sr.residual_history;
+  res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  return res;
+}
+
+/// The text of the coupled step's counts in mode_reason.
+std::string coupled_summary(const CoupledStepReport& c) {
+  char buf[400];
+  std::snprintf(buf, sizeof buf, "%s: %ld Newton iterations, %ld continuation steps, %ld march steps, %.3g s "
+                "(Jacobians %.3g s, factorisations %.3g s)", c.route.c_str(), c.newton_iterations, c.continuation_steps,
+                c.march_steps, c.wall_time_s, c.jacobian_s, c.factorisation_s);
+  std::string out = buf;
+  if (std::isfinite(c.scaled_residual)) {
+    std::snprintf(buf, sizeof buf, ", scaled residual %.3g", c.scaled_residual);
+    out += buf;
+  }
+  return out;
+}
+}  // namespace
+
+RunResult run_steady(const Scene& scene, const RunOptions& options) {
+  if (step_kinds().get(scene.numerics.step) != StepKind::kCoupled) return run_steady_segregated(scene, options);
+  const auto t_start = std::chrono::steady_clock::now();
+  const CoupledSteadyOutcome co = solve_coupled_steady(scene, options.initial);
+  if (!co.report.converged) {
+    // A study containing a case the coupled step cannot reach goes on with the segregated step.
+    RunResult res = run_steady_segregated(scene, options);
+    res.mode_reason = "coupled step failed (" + co.report.reason + "; " + coupled_summary(co.report) +
+                      "): segregated steady mode: " + res.mode_reason;
+    res.coupled = co.report;
+    res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+    return res;
+  }
+  RunResult res;
+  const DrumMesh mesh = DrumMesh::build(scene.drum.radius(), scene.numerics.cell_size_m);
+  res.ok = true;
+  res.mode = "steady";
+  res.mode_reason = "steady state found by the coupled step (" + coupled_summary(co.report) +
+                   "); gas phase left out by the coupled step";
+  res.coupled = co.report;
+  res.last = co.field;
+  res.average = co.field;
+  res.cells = mesh.num_cells();
+  res.steps = co.report.newton_iterations;
+  res.mass_error_rel = co.mass_error_rel;
+  res.alpha_min = res.last.alpha_s.minCoeff();
+  res.alpha_max = res.last.alpha_s.maxCoeff();
+  for (int c = 0; c < mesh.num_cells(); ++c)
+    res.speed_max = std::max(res.speed_max, std::hypot(res.last.us_x[c], res.last.us_y[c]));
+  res.diagnostics = compute_bed_diagnostics(mesh, res.average.alpha_s, res.average.us_x, res.average.us_y,
+                                            scene.operation.omega(), scene.diagnostics);
   res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return res;
 }

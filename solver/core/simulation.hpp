@@ -3,6 +3,7 @@
 /// Transient runs of the two-fluid model: time loop with step control, time averaging over the
 /// last N revolutions, per-revolution angle of repose, divergence detection, and the measured
 /// outputs (diagnostics/bed_diagnostics.hpp) on the time-averaged field.
+#include <cmath>
 #include <functional>
 #include <memory>
 #include <string>
@@ -14,6 +15,19 @@
 #include "scene/scene.hpp"
 
 namespace drumcal {
+
+/// How the coupled step (numerics.step = "coupled", core/coupled_steady.hpp) went in a steady run.
+struct CoupledStepReport {
+  bool attempted = false;
+  bool converged = false;
+  std::string route;              ///< "warm Newton" or "march + wall continuation"
+  std::string reason;             ///< why it failed (empty on success)
+  long newton_iterations = 0;     ///< linear solves of the whole route (march steps, continuation, final Newton)
+  long continuation_steps = 0;    ///< accepted steps of the wall continuation in s
+  long march_steps = 0;           ///< accepted backward-Euler steps of the march
+  double scaled_residual = NAN;   ///< max_i |F_i| / row_scale_i of the steady residual at the final state (NAN: not reached)
+  double jacobian_s = 0.0, factorisation_s = 0.0, wall_time_s = 0.0;
+};
 
 struct RunResult {
   bool ok = false;
@@ -40,6 +54,7 @@ struct RunResult {
   std::string steady_method;        ///< steady mode: numerics.steady_method used
   long steady_spinup_steps = 0;     ///< steady mode: plain steps before the acceleration
   std::vector<double> steady_residual_history;  ///< steady mode: max scaled |G(x) - x| per accelerated map evaluation
+  CoupledStepReport coupled;        ///< steady mode with numerics.step = "coupled"
 };
 
 struct RunOptions {
@@ -56,7 +71,9 @@ double scene_period(const Scene& s);
 /// "steady" is handed to run_steady (so every caller gets the scene's mode).
 RunResult run_transient(const Scene& scene, const RunOptions& options = {});
 
-/// Steady mode (core/steady_solver.hpp): KINSOL on the step's pseudo-time map; where it does not
+/// Steady mode. numerics.step = "coupled": Newton on the coupled residual (core/coupled_steady.hpp);
+/// where that fails, the segregated route below with the failure in mode_reason. Segregated
+/// (core/steady_solver.hpp): KINSOL on the step's pseudo-time map; where it does not
 /// converge (no steady state, stall) a transient run with automatic steadiness from the best
 /// iterate, with mode = "transient" and the reason in mode_reason.
 RunResult run_steady(const Scene& scene, const RunOptions& options = {});

@@ -19,6 +19,10 @@ const Registry<RunMode>& run_modes() {
   static const Registry<RunMode> r("mode", {{"steady", RunMode::kSteady}, {"transient", RunMode::kTransient}});
   return r;
 }
+const Registry<StepKind>& step_kinds() {
+  static const Registry<StepKind> r("step", {{"segregated", StepKind::kSegregated}, {"coupled", StepKind::kCoupled}});
+  return r;
+}
 const Registry<InitialBed>& initial_beds() {
   static const Registry<InitialBed> r(
       "initial bed", {{"uniform", InitialBed::kUniform}, {"lithostatic", InitialBed::kLithostatic}});

@@ -14,6 +14,8 @@ enum class GranularTemperatureForm { kAlgebraic, kTransport };
 enum class ConvectionScheme { kUpwind, kLinearUpwind };
 /// numerics.mode.
 enum class RunMode { kSteady, kTransient };
+/// numerics.step: the segregated Picard step or the coupled Newton step (solver/coupled/).
+enum class StepKind { kSegregated, kCoupled };
 /// numerics.initial_bed.
 enum class InitialBed { kUniform, kLithostatic };
 /// numerics.steady_method.
@@ -29,6 +31,7 @@ enum class GasWall { kNoSlip };
 const Registry<GranularTemperatureForm>& granular_temperature_forms();
 const Registry<ConvectionScheme>& convection_schemes();
 const Registry<RunMode>& run_modes();
+const Registry<StepKind>& step_kinds();
 const Registry<InitialBed>& initial_beds();
 const Registry<SteadyMethod>& steady_methods();
 const Registry<WallThetaFlux>& wall_theta_fluxes();

@@ -140,6 +140,7 @@ struct RegularisationSpec {
 
 struct NumericsSpec {
   std::string mode = "transient";  ///< numerics.mode: "transient" or "steady"
+  std::string step = "segregated";  ///< numerics.step: "segregated" or "coupled" (steady mode)
   std::string initial_bed = "uniform";  ///< numerics.initial_bed: "uniform" or "lithostatic"
   double cell_size_m = 5e-3;       ///< numerics.cell_size_m: radial cell size, also the wall arc length
   double dt_s = 1e-3;              ///< numerics.dt_s: (initial) time step

@@ -221,6 +221,18 @@ void validate_scene(const Scene& s, const std::string& source) {
                        format_double(n.average_revolutions * period) + " s holds no time step of numerics.dt_s = " +
                        format_double(n.dt_s) + " s (allowed: at least one step)");
   }
+  // The coupled step (solver/coupled/) solves the steady problem of the solids phase with the
+  // algebraic Theta; the transient driver and the transported Theta of Eq. 13 are not in it.
+  if (n.step == "coupled") {
+    if (n.mode != "steady")
+      throw InputError(where("numerics.step") + "numerics.step = \"coupled\" needs numerics.mode = \"steady\" "
+                       "(the transient driver has the segregated step only; allowed with mode \"" + n.mode +
+                       "\": segregated)");
+    if (s.models.granular_temperature.model != "algebraic")
+      throw InputError(where("models.granular_temperature.model") + "numerics.step = \"coupled\" needs the "
+                       "algebraic granular temperature, not \"" + s.models.granular_temperature.model +
+                       "\" (allowed with numerics.step = \"coupled\": algebraic)");
+  }
   if (n.adaptive_dt && !(n.dt_s <= n.dt_max_s))
     throw InputError(where("numerics.dt_s") + "dt_s = " + format_double(n.dt_s) +
                      " s must be <= numerics.dt_max_s = " + format_double(n.dt_max_s) +

@@ -206,6 +206,10 @@ std::vector<KeyInfo> build_keys() {
   // --- numerics -----------------------------------------------------------------------------
   k.push_back(enum_key("numerics.mode", DRUMCAL_MEMBER(numerics.mode), run_modes(),
                        "transient (time-averaged run) or steady (direct steady solve)"));
+  k.push_back(enum_key("numerics.step", DRUMCAL_MEMBER(numerics.step), step_kinds(),
+                       "steady mode: segregated (Picard step, KINSOL on its map) or coupled (Newton on "
+                       "the solids-phase residual, no gas phase; needs the algebraic Theta; falls back "
+                       "to segregated where it fails)"));
   k.push_back(enum_key("numerics.initial_bed", DRUMCAL_MEMBER(numerics.initial_bed),
                        initial_beds(),
                        "initial flat bed: uniform at particles.alpha_init (the study) or in "

@@ -1,0 +1,171 @@
+#include "core/coupled_steady.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <exception>
+
+#include "common/input_error.hpp"
+#include "core/two_fluid_solver.hpp"
+#include "coupled/newton.hpp"
+#include "scene/choices.hpp"
+
+namespace drumcal {
+
+namespace {
+
+using coupled::kVars;
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+/// Steady Newton on F(x; s) (s the wall homotopy) from x in place: the settings of the measured
+/// route (tolerance kCoupledSteadyTol, 15 iterations per solve).
+coupled::NewtonReport steady_newton(const Scene& scene, const DrumMesh& mesh, double volume, double s,
+                                    Eigen::VectorXd& x) {
+  coupled::DiscretisationOptions o;
+  o.wall_homotopy = s;
+  const coupled::Discretisation d(scene, mesh, o);
+  coupled::NewtonOptions n;
+  n.tol = kCoupledSteadyTol;
+  n.max_iterations = 15;
+  return coupled::newton_solve(coupled::Residual(d, volume), x, n);
+}
+
+/// max_i |F_i| / row_scale_i of the scene's steady residual (s = 1) at x.
+double scaled_steady_residual(const coupled::Residual& r, const Eigen::VectorXd& x) {
+  return (r(x).array() / r.row_scale().array()).abs().maxCoeff();
+}
+
+/// The scene's initial bed (numerics.initial_bed) turning rigidly with the drum.
+Eigen::VectorXd cold_start(const Scene& scene, const coupled::Discretisation& d) {
+  TwoFluidSolver bed(scene);
+  if (initial_beds().get(scene.numerics.initial_bed) == InitialBed::kLithostatic)
+    bed.initialise_lithostatic_bed();
+  else
+    bed.initialise_flat_bed();
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(kVars * d.num_cells());
+  for (int c = 0; c < d.num_cells(); ++c) {
+    const Eigen::Vector2d u = d.wall_velocity(d.mesh().centroid(c));
+    x[kVars * c] = bed.field().alpha_s[c];
+    x[kVars * c + 1] = u.x();
+    x[kVars * c + 2] = u.y();
+  }
+  return x;
+}
+
+void add_times(CoupledStepReport& r, double jac, double lu) {
+  r.jacobian_s += jac;
+  r.factorisation_s += lu;
+}
+
+/// Cold route: march at s = 0, continuation in s to 1. Returns false with rep.reason on failure.
+bool march_and_continue(const Scene& scene, const DrumMesh& mesh, Eigen::VectorXd& x, double& volume,
+                        CoupledStepReport& rep) {
+  coupled::DiscretisationOptions o0;
+  o0.wall_homotopy = 0.0;
+  const coupled::Discretisation d0(scene, mesh, o0);
+  x = cold_start(scene, d0);
+  volume = coupled::solids_volume(mesh, x);
+  const coupled::MarchReport m = coupled::march_to_steady(coupled::Residual(d0, volume), x, coupled::MarchOptions{});
+  rep.march_steps = m.steps;
+  rep.newton_iterations += m.step_newton_iterations + m.steady.iterations;
+  add_times(rep, m.jacobian_s, m.factorisation_s);
+  char buf[300];
+  if (!m.converged) {
+    std::snprintf(buf, sizeof buf, "march to the no-slip steady state failed after %d steps (t = %.3g s): ", m.steps,
+                  m.time_s);
+    rep.reason = buf + m.reason;
+    return false;
+  }
+  if (d0.wall_kind() == coupled::WallKind::NoSlip) return true;  // s does not enter F
+  const coupled::ContinuationReport c = coupled::continue_in_parameter(
+      [&](double s, Eigen::VectorXd& xs) { return steady_newton(scene, mesh, volume, s, xs); }, x,
+      coupled::ContinuationOptions{});
+  rep.continuation_steps = static_cast<long>(c.s.size()) - 1;
+  rep.newton_iterations += c.newton_iterations;
+  add_times(rep, c.jacobian_s, c.factorisation_s);
+  if (!c.converged) {
+    std::snprintf(buf, sizeof buf, "wall continuation stalled at s = %.4g after %ld steps (%d failed): ",
+                  c.s.empty() ? 0.0 : c.s.back(), rep.continuation_steps, c.failed_steps);
+    rep.reason = buf + c.reason;
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+CoupledSteadyOutcome solve_coupled_steady(const Scene& scene, const FlowField* initial) {
+  const auto t0 = std::chrono::steady_clock::now();
+  CoupledSteadyOutcome out;
+  CoupledStepReport& rep = out.report;
+  rep.attempted = true;
+  try {
+    const DrumMesh mesh = DrumMesh::build(scene.drum.radius(), scene.numerics.cell_size_m);
+    const int n = mesh.num_cells();
+    Eigen::VectorXd x;
+    double volume = 0;
+    bool done = false;
+    std::string warm_note;
+    if (initial && initial->size() == n) {
+      x.resize(kVars * n);
+      for (int c = 0; c < n; ++c) {
+        x[kVars * c] = initial->alpha_s[c];
+        x[kVars * c + 1] = initial->us_x[c];
+        x[kVars * c + 2] = initial->us_y[c];
+      }
+      if (x.allFinite()) {
+        volume = coupled::solids_volume(mesh, x);
+        const coupled::NewtonReport w = steady_newton(scene, mesh, volume, 1.0, x);
+        rep.newton_iterations += w.iterations;
+        add_times(rep, w.jacobian_s, w.factorisation_s);
+        done = w.converged;
+        if (done)
+          rep.route = "warm Newton";
+        else
+          warm_note = "warm Newton failed after " + std::to_string(w.iterations) + " iterations (" + w.reason + "); ";
+      } else {
+        warm_note = "the warm-start state is not finite; ";
+      }
+    }
+    if (!done) {
+      rep.route = warm_note.empty() ? "march + wall continuation" : "warm Newton, then march + wall continuation";
+      done = march_and_continue(scene, mesh, x, volume, rep);
+      if (!done) rep.reason = warm_note + rep.reason;
+    }
+    if (done) {
+      const coupled::Discretisation d(scene, mesh);
+      const coupled::Residual r(d, volume);
+      rep.scaled_residual = scaled_steady_residual(r, x);
+      if (!(rep.scaled_residual <= kCoupledSteadyTol)) {
+        char buf[160];
+        std::snprintf(buf, sizeof buf, "final scaled residual %.3g above %.3g", rep.scaled_residual, kCoupledSteadyTol);
+        rep.reason = warm_note + buf;
+      } else {
+        rep.converged = true;
+        out.mass_error_rel = (coupled::solids_volume(mesh, x) - volume) / volume;
+        const std::vector<coupled::CellClosures> cl = r.closures(x);
+        FlowField& f = out.field;
+        f.resize(n);
+        for (int c = 0; c < n; ++c) {
+          f.alpha_s[c] = x[kVars * c];
+          f.us_x[c] = x[kVars * c + 1];
+          f.us_y[c] = x[kVars * c + 2];
+          f.p_s[c] = cl[c].p_s;
+          f.theta[c] = cl[c].theta;
+          f.mu_s[c] = cl[c].mu;
+        }
+      }
+    }
+  } catch (const InputError&) {
+    throw;
+  } catch (const std::exception& e) {
+    rep.reason = std::string("the coupled step threw: ") + e.what();
+  }
+  rep.wall_time_s = seconds_since(t0);
+  return out;
+}
+
+}  // namespace drumcal

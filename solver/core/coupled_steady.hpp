@@ -1,0 +1,31 @@
+#pragma once
+/// \file coupled_steady.hpp
+/// The steady mode's coupled route (numerics.step = "coupled", docs/coupled-step.md "Wiring"):
+/// Newton on the solids-phase residual of solver/coupled/ (alpha_s, u_s per cell, algebraic Theta,
+/// no gas phase).
+///
+/// Warm start (an initial field on the same mesh): steady Newton on the scene's F directly from
+/// it. Cold start, or a warm start that fails: the scene's initial bed turning rigidly with the
+/// drum, backward-Euler marching to the steady state of the no-slip wall (wall homotopy s = 0),
+/// then natural-parameter continuation in s up to the scene's wall (s = 1), steady Newton at each s.
+/// A success is a state whose scaled steady residual at s = 1 is at most kCoupledSteadyTol.
+#include "core/flow_field.hpp"
+#include "core/simulation.hpp"
+#include "scene/scene.hpp"
+
+namespace drumcal {
+
+/// Scaled residual max_i |F_i| / row_scale_i a coupled steady state must reach.
+constexpr double kCoupledSteadyTol = 1e-8;
+
+struct CoupledSteadyOutcome {
+  CoupledStepReport report;
+  /// The state (on success): alpha_s, u_s; u_g and p zero (the gas phase is not in F); p_s,
+  /// Theta and mu_s the closures of the state.
+  FlowField field;
+  double mass_error_rel = 0.0;  ///< (V_s(state) - V_s(start)) / V_s(start)
+};
+
+CoupledSteadyOutcome solve_coupled_steady(const Scene& scene, const FlowField* initial);
+
+}  // namespace drumcal
