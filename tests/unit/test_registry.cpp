@@ -78,6 +78,7 @@ TEST(Registry, EveryEnumKeyOfTheSceneTakesItsNamesFromARegistry) {
                           Family{"wall.theta_flux", wall_theta_fluxes().names()},
                           Family{"wall.gas", gas_walls().names()},
                           Family{"numerics.mode", run_modes().names()},
+                          Family{"numerics.step", step_kinds().names()},
                           Family{"numerics.initial_bed", initial_beds().names()},
                           Family{"numerics.steady_method", steady_methods().names()},
                           Family{"numerics.convection_scheme", convection_schemes().names()}}) {
@@ -88,7 +89,7 @@ TEST(Registry, EveryEnumKeyOfTheSceneTakesItsNamesFromARegistry) {
   }
   int enum_keys = 0;
   for (const KeyInfo& k : scene_keys()) enum_keys += k.type == KeyType::kEnum ? 1 : 0;
-  EXPECT_EQ(enum_keys, 11) << "an enum key without a registry in this list";
+  EXPECT_EQ(enum_keys, 12) << "an enum key without a registry in this list";
 }
 
 TEST(Registry, AnAliasInASceneIsStoredAsItsCanonicalName) {
