@@ -38,23 +38,6 @@ double scaled_steady_residual(const coupled::Residual& r, const Eigen::VectorXd&
   return (r(x).array() / r.row_scale().array()).abs().maxCoeff();
 }
 
-/// The scene's initial bed (numerics.initial_bed) turning rigidly with the drum.
-Eigen::VectorXd cold_start(const Scene& scene, const coupled::Discretisation& d) {
-  TwoFluidSolver bed(scene);
-  if (initial_beds().get(scene.numerics.initial_bed) == InitialBed::kLithostatic)
-    bed.initialise_lithostatic_bed();
-  else
-    bed.initialise_flat_bed();
-  Eigen::VectorXd x = Eigen::VectorXd::Zero(kVars * d.num_cells());
-  for (int c = 0; c < d.num_cells(); ++c) {
-    const Eigen::Vector2d u = d.wall_velocity(d.mesh().centroid(c));
-    x[kVars * c] = bed.field().alpha_s[c];
-    x[kVars * c + 1] = u.x();
-    x[kVars * c + 2] = u.y();
-  }
-  return x;
-}
-
 void add_times(CoupledStepReport& r, double jac, double lu) {
   r.jacobian_s += jac;
   r.factorisation_s += lu;
@@ -66,7 +49,7 @@ bool march_and_continue(const Scene& scene, const DrumMesh& mesh, Eigen::VectorX
   coupled::DiscretisationOptions o0;
   o0.wall_homotopy = 0.0;
   const coupled::Discretisation d0(scene, mesh, o0);
-  x = cold_start(scene, d0);
+  x = coupled_cold_start(scene, d0);
   volume = coupled::solids_volume(mesh, x);
   const coupled::MarchReport m = coupled::march_to_steady(coupled::Residual(d0, volume), x, coupled::MarchOptions{});
   rep.march_steps = m.steps;
@@ -96,6 +79,23 @@ bool march_and_continue(const Scene& scene, const DrumMesh& mesh, Eigen::VectorX
 }
 
 }  // namespace
+
+Eigen::VectorXd coupled_cold_start(const Scene& scene, const coupled::Discretisation& d) {
+  TwoFluidSolver bed(scene);
+  if (initial_beds().get(scene.numerics.initial_bed) == InitialBed::kLithostatic)
+    bed.initialise_lithostatic_bed();
+  else
+    bed.initialise_flat_bed();
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(kVars * d.num_cells());
+  for (int c = 0; c < d.num_cells(); ++c) {
+    const Eigen::Vector2d u = d.wall_velocity(d.mesh().centroid(c));
+    x[kVars * c] = bed.field().alpha_s[c];
+    x[kVars * c + 1] = u.x();
+    x[kVars * c + 2] = u.y();
+  }
+  return x;
+}
+
 
 CoupledSteadyOutcome solve_coupled_steady(const Scene& scene, const FlowField* initial) {
   const auto t0 = std::chrono::steady_clock::now();

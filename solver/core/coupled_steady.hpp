@@ -10,6 +10,7 @@
 /// then natural-parameter continuation in s up to the scene's wall (s = 1), steady Newton at each s.
 /// A success is a state whose scaled steady residual at s = 1 is at most kCoupledSteadyTol.
 #include "core/flow_field.hpp"
+#include "coupled/discretisation.hpp"
 #include "core/simulation.hpp"
 #include "scene/scene.hpp"
 
@@ -27,5 +28,9 @@ struct CoupledSteadyOutcome {
 };
 
 CoupledSteadyOutcome solve_coupled_steady(const Scene& scene, const FlowField* initial);
+
+/// The cold start: the scene's initial bed (numerics.initial_bed) turning rigidly with the drum,
+/// as coupled unknowns (alpha_s, u_s per cell) on d's mesh.
+Eigen::VectorXd coupled_cold_start(const Scene& scene, const coupled::Discretisation& d);
 
 }  // namespace drumcal
