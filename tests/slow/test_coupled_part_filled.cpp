@@ -7,6 +7,8 @@
 // last state as CSV.
 #include <gtest/gtest.h>
 
+#include <Eigen/SparseLU>
+
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -444,4 +446,45 @@ TEST(CoupledPartFilled, ArclengthContinuationFollowsTheWallBranchPastItsFoldAtFo
     Eigen::VectorXd check = xa;
     EXPECT_LE(steady_newton(scene, mesh, volume, 1.0, check).residual_history.front(), 1e-8);
   }
+}
+
+// Disabled in the slow suite: the branch snakes (400 steps: s in [0.01, 0.80], 12 turning
+// points; docs/coupled-step.md finding 19); it is enabled when it reaches 42 rpm.
+TEST(CoupledPartFilled, DISABLED_CaseSixAtFortyTwoRpmByArclengthAlongTheSpeedHomotopy) {
+  // The affine homotopy F(x; s) = (1 - s) F_20(x) + s F_42(x) between case 06 at 20 rpm and at
+  // 42 rpm (both with case 06's wall; k_lo 0.35 and 0.40 s), from the continued 20 rpm state:
+  // two natural steps give the secant, then pseudo-arclength continuation to s = 1.
+  const ContinuedCase& c = case06_by_continuation();
+  ASSERT_TRUE(c.continuation.converged) << c.continuation.reason;
+  const Scene to = part_filled_scene({"operation.rpm=42"});
+  const Discretisation d20(c.scene, c.mesh), d42(to, c.mesh);
+  const Residual R20(d20, c.volume), R42(d42, c.volume);
+  // A natural step to s = 0.01 on the same homotopy: Newton on (1 - s) F_20 + s F_42.
+  const double s1 = 0.01;
+  Eigen::VectorXd x1 = c.x;
+  for (int it = 0; it < 20; ++it) {
+    const Eigen::VectorXd F = (1 - s1) * R20(x1) + s1 * R42(x1);
+    if (F.cwiseQuotient(R20.row_scale()).lpNorm<Eigen::Infinity>() <= 1e-8) break;
+    ColouredJacobian Ja(R20), Jb(R42);
+    const Eigen::SparseMatrix<double> J = (1 - s1) * Ja.evaluate(x1) + s1 * Jb.evaluate(x1);
+    Eigen::SparseLU<Eigen::SparseMatrix<double>> lu(J);
+    x1 -= lu.solve(F);
+  }
+  ASSERT_LE(((1 - s1) * R20(x1) + s1 * R42(x1)).cwiseQuotient(R20.row_scale()).lpNorm<Eigen::Infinity>(), 1e-8);
+  ArclengthOptions ao;
+  if (const char* steps = std::getenv("DRUMCAL_COUPLED_ARC_STEPS")) ao.max_steps = std::atoi(steps);
+  Eigen::VectorXd x = x1;
+  const auto t0 = std::chrono::steady_clock::now();
+  const ArclengthReport a = continue_affine_homotopy(R20, R42, x, s1, c.x, 0.0, 1.0, ao);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  double s_min = 1, s_max = 0;
+  for (double v : a.s) {
+    s_min = std::min(s_min, v);
+    s_max = std::max(s_max, v);
+  }
+  std::printf("[coupled speed arclength] 20 -> 42 rpm: %s; %zu points, s in [%.4f, %.4f], %d turning points, %d failed "
+              "steps, %d Newton iterations, %.1f s, last s = %.5f, angle %.2f deg\n",
+              a.converged ? "reached 42 rpm" : a.reason.c_str(), a.s.size(), s_min, s_max, a.turning_points,
+              a.failed_steps, a.newton_iterations, secs, a.s_out, angle_of(to, c.mesh, x));
+  ASSERT_TRUE(a.converged) << a.reason;
 }
