@@ -237,7 +237,8 @@ ArclengthReport continue_affine_homotopy(const Residual& F0, const Residual& F1,
   auto correct = [&](Eigen::VectorXd& xc, double& sc, const Eigen::VectorXd& xp, double sp, int& iters,
                      bool pin_s) -> bool {
     for (iters = 0; iters < opt.max_corrector_iterations; ++iters) {
-      const Eigen::VectorXd Fv = F(xc, sc);
+      const Eigen::VectorXd F0v = F0(xc), F1v = F1(xc);
+      const Eigen::VectorXd Fv = (1 - sc) * F0v + sc * F1v;
       const double r = norm(Fv);
       if (!std::isfinite(r)) return false;
       const double g = pin_s ? 0.0 : t.head(n).dot((xc - xp).cwiseQuotient(us)) + t[n] * (sc - sp);
@@ -246,7 +247,7 @@ ArclengthReport continue_affine_homotopy(const Residual& F0, const Residual& F1,
       const Eigen::SparseMatrix<double> Ja = J0.evaluate(xc), Jb = J1.evaluate(xc);
       Eigen::SparseMatrix<double> Js = (1 - sc) * Ja + sc * Jb;
       rep.jacobian_s += now_s() - t0;
-      const Eigen::VectorXd Fs = F1(xc) - F0(xc);  // dF/ds of the affine homotopy
+      const Eigen::VectorXd Fs = F1v - F0v;  // dF/ds of the affine homotopy
       // Bordered system in the scaled unknowns: [J diag(us), Fs; t_x^T, t_s] [dy; ds] = -[F; g]
       // (or ds = 0 when s is pinned), solved as one sparse LU. Eigen's SparseLU rather than the
       // project's KLU wrapper: the border adds a dense row and column, and the wrapper's pivot

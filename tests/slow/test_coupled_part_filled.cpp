@@ -9,6 +9,7 @@
 
 #include <Eigen/SparseLU>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -141,6 +142,19 @@ NewtonReport steady_newton(const Scene& scene, const DrumMesh& mesh, double volu
   n.tol = 1e-8;
   n.max_iterations = 15;
   return newton_solve(Residual(d, volume), x, n);
+}
+
+/// The arclength options of the slow tests (DRUMCAL_COUPLED_ARC_STEPS: the step budget).
+ArclengthOptions arclength_options() {
+  ArclengthOptions ao;
+  if (const char* steps = std::getenv("DRUMCAL_COUPLED_ARC_STEPS")) ao.max_steps = std::atoi(steps);
+  return ao;
+}
+
+/// The range of s an arclength run covered.
+std::pair<double, double> s_range(const ArclengthReport& a) {
+  const auto [lo, hi] = std::minmax_element(a.s.begin(), a.s.end());
+  return {*lo, *hi};
 }
 
 const ContinuedCase& case06_by_continuation() {
@@ -428,15 +442,9 @@ TEST(CoupledPartFilled, ArclengthContinuationFollowsTheWallBranchPastItsFoldAtFo
   Eigen::VectorXd xa = x_last;
   const Residual R0(d0, volume), R1(d1, volume);
   const auto t0 = std::chrono::steady_clock::now();
-  ArclengthOptions ao;
-  if (const char* steps = std::getenv("DRUMCAL_COUPLED_ARC_STEPS")) ao.max_steps = std::atoi(steps);
-  const ArclengthReport a = continue_affine_homotopy(R0, R1, xa, s_last, x_prev, s_prev, 1.0, ao);
+  const ArclengthReport a = continue_affine_homotopy(R0, R1, xa, s_last, x_prev, s_prev, 1.0, arclength_options());
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  double s_min = 1, s_max = 0;
-  for (double v : a.s) {
-    s_min = std::min(s_min, v);
-    s_max = std::max(s_max, v);
-  }
+  const auto [s_min, s_max] = s_range(a);
   std::printf("[coupled arclength] from s = %.5f: %s; %zu points, s in [%.4f, %.4f], %d turning points, %d failed steps, "
               "%d Newton iterations, %.1f s (Jacobians %.1f s, LU %.1f s), last s = %.5f, angle %.2f deg\n", s_last,
               a.converged ? "reached s = 1" : a.reason.c_str(), a.s.size(), s_min, s_max, a.turning_points,
@@ -471,17 +479,11 @@ TEST(CoupledPartFilled, DISABLED_CaseSixAtFortyTwoRpmByArclengthAlongTheSpeedHom
     x1 -= lu.solve(F);
   }
   ASSERT_LE(((1 - s1) * R20(x1) + s1 * R42(x1)).cwiseQuotient(R20.row_scale()).lpNorm<Eigen::Infinity>(), 1e-8);
-  ArclengthOptions ao;
-  if (const char* steps = std::getenv("DRUMCAL_COUPLED_ARC_STEPS")) ao.max_steps = std::atoi(steps);
   Eigen::VectorXd x = x1;
   const auto t0 = std::chrono::steady_clock::now();
-  const ArclengthReport a = continue_affine_homotopy(R20, R42, x, s1, c.x, 0.0, 1.0, ao);
+  const ArclengthReport a = continue_affine_homotopy(R20, R42, x, s1, c.x, 0.0, 1.0, arclength_options());
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  double s_min = 1, s_max = 0;
-  for (double v : a.s) {
-    s_min = std::min(s_min, v);
-    s_max = std::max(s_max, v);
-  }
+  const auto [s_min, s_max] = s_range(a);
   std::printf("[coupled speed arclength] 20 -> 42 rpm: %s; %zu points, s in [%.4f, %.4f], %d turning points, %d failed "
               "steps, %d Newton iterations, %.1f s, last s = %.5f, angle %.2f deg\n",
               a.converged ? "reached 42 rpm" : a.reason.c_str(), a.s.size(), s_min, s_max, a.turning_points,
