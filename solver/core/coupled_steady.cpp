@@ -20,19 +20,6 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-/// Steady Newton on F(x; s) (s the wall homotopy) from x in place: the settings of the measured
-/// route (tolerance kCoupledSteadyTol, 15 iterations per solve).
-coupled::NewtonReport steady_newton(const Scene& scene, const DrumMesh& mesh, double volume, double s,
-                                    Eigen::VectorXd& x) {
-  coupled::DiscretisationOptions o;
-  o.wall_homotopy = s;
-  const coupled::Discretisation d(scene, mesh, o);
-  coupled::NewtonOptions n;
-  n.tol = kCoupledSteadyTol;
-  n.max_iterations = 15;
-  return coupled::newton_solve(coupled::Residual(d, volume), x, n);
-}
-
 /// max_i |F_i| / row_scale_i of the scene's steady residual (s = 1) at x.
 double scaled_steady_residual(const coupled::Residual& r, const Eigen::VectorXd& x) {
   return (r(x).array() / r.row_scale().array()).abs().maxCoeff();
@@ -64,7 +51,7 @@ bool march_and_continue(const Scene& scene, const DrumMesh& mesh, Eigen::VectorX
   }
   if (d0.wall_kind() == coupled::WallKind::NoSlip) return true;  // s does not enter F
   const coupled::ContinuationReport c = coupled::continue_in_parameter(
-      [&](double s, Eigen::VectorXd& xs) { return steady_newton(scene, mesh, volume, s, xs); }, x,
+      [&](double s, Eigen::VectorXd& xs) { return coupled_steady_newton(scene, mesh, volume, s, xs); }, x,
       coupled::ContinuationOptions{});
   rep.continuation_steps = static_cast<long>(c.s.size()) - 1;
   rep.newton_iterations += c.newton_iterations;
@@ -79,6 +66,17 @@ bool march_and_continue(const Scene& scene, const DrumMesh& mesh, Eigen::VectorX
 }
 
 }  // namespace
+
+coupled::NewtonReport coupled_steady_newton(const Scene& scene, const DrumMesh& mesh, double volume,
+                                            double wall_homotopy, Eigen::VectorXd& x) {
+  coupled::DiscretisationOptions o;
+  o.wall_homotopy = wall_homotopy;
+  const coupled::Discretisation d(scene, mesh, o);
+  coupled::NewtonOptions n;
+  n.tol = kCoupledSteadyTol;
+  n.max_iterations = 15;
+  return coupled::newton_solve(coupled::Residual(d, volume), x, n);
+}
 
 Eigen::VectorXd coupled_cold_start(const Scene& scene, const coupled::Discretisation& d) {
   TwoFluidSolver bed(scene);
@@ -118,7 +116,7 @@ CoupledSteadyOutcome solve_coupled_steady(const Scene& scene, const FlowField* i
       }
       if (x.allFinite()) {
         volume = coupled::solids_volume(mesh, x);
-        const coupled::NewtonReport w = steady_newton(scene, mesh, volume, 1.0, x);
+        const coupled::NewtonReport w = coupled_steady_newton(scene, mesh, volume, 1.0, x);
         rep.newton_iterations += w.iterations;
         add_times(rep, w.jacobian_s, w.factorisation_s);
         done = w.converged;

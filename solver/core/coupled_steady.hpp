@@ -10,7 +10,7 @@
 /// then natural-parameter continuation in s up to the scene's wall (s = 1), steady Newton at each s.
 /// A success is a state whose scaled steady residual at s = 1 is at most kCoupledSteadyTol.
 #include "core/flow_field.hpp"
-#include "coupled/discretisation.hpp"
+#include "coupled/newton.hpp"
 #include "core/simulation.hpp"
 #include "scene/scene.hpp"
 
@@ -28,6 +28,11 @@ struct CoupledSteadyOutcome {
 };
 
 CoupledSteadyOutcome solve_coupled_steady(const Scene& scene, const FlowField* initial);
+
+/// Steady Newton on F(x; s), s the wall homotopy (coupled::DiscretisationOptions::wall_homotopy),
+/// from x in place, with the route's settings: tolerance kCoupledSteadyTol, 15 iterations.
+coupled::NewtonReport coupled_steady_newton(const Scene& scene, const DrumMesh& mesh, double volume,
+                                            double wall_homotopy, Eigen::VectorXd& x);
 
 /// The cold start: the scene's initial bed (numerics.initial_bed) turning rigidly with the drum,
 /// as coupled unknowns (alpha_s, u_s per cell) on d's mesh.

@@ -133,16 +133,6 @@ struct ContinuedCase {
   double march_s = 0, continuation_s = 0;
 };
 
-NewtonReport steady_newton(const Scene& scene, const DrumMesh& mesh, double volume, double wall_share,
-                           Eigen::VectorXd& x) {
-  DiscretisationOptions o;
-  o.wall_homotopy = wall_share;
-  const Discretisation d(scene, mesh, o);
-  NewtonOptions n;
-  n.tol = 1e-8;
-  n.max_iterations = 15;
-  return newton_solve(Residual(d, volume), x, n);
-}
 
 /// The arclength options of the slow tests (DRUMCAL_COUPLED_ARC_STEPS: the step budget).
 ArclengthOptions arclength_options() {
@@ -175,7 +165,7 @@ const ContinuedCase& case06_by_continuation() {
     if (!c.march.converged) return c;
     c.x_no_slip = c.x;
     auto solve = [&](double s, Eigen::VectorXd& xs) {
-      const NewtonReport rep = steady_newton(c.scene, c.mesh, c.volume, s, xs);
+      const NewtonReport rep = coupled_steady_newton(c.scene, c.mesh, c.volume, s, xs);
       std::printf("[coupled continuation] s = %.5f: %s in %d iterations, residual %.2e, angle %.2f deg\n", s,
                   rep.converged ? "converged" : "failed", rep.iterations, rep.residual_history.back(),
                   rep.converged ? angle_of(c.scene, c.mesh, xs) : NAN);
@@ -211,7 +201,7 @@ TEST(CoupledPartFilled, JohnsonJacksonWallByContinuationFromTheNoSlipState) {
   ASSERT_TRUE(c.march.converged) << c.march.reason;
   ASSERT_TRUE(c.continuation.converged) << c.continuation.reason;
   Eigen::VectorXd x = c.x;
-  const NewtonReport check = steady_newton(c.scene, c.mesh, c.volume, 1.0, x);
+  const NewtonReport check = coupled_steady_newton(c.scene, c.mesh, c.volume, 1.0, x);
   EXPECT_LE(check.residual_history.front(), 1e-8);  // a zero of case 06's own F
 }
 
@@ -248,7 +238,7 @@ TEST(CoupledPartFilled, TheSteadyStateIsSmoothInTheFittedParameters) {
       Scene s = c.scene;
       ref(s) *= 1.0 + rel;
       Eigen::VectorXd x = c.x;
-      const NewtonReport r = steady_newton(s, c.mesh, c.volume, 1.0, x);
+      const NewtonReport r = coupled_steady_newton(s, c.mesh, c.volume, 1.0, x);
       EXPECT_TRUE(r.converged) << name << " x (1 + " << rel << "): " << r.reason;
       return outputs(s, x);
     };
@@ -309,7 +299,7 @@ TEST(CoupledPartFilled, DISABLED_GridSequencingCarriesCaseSixToFinerGrids) {
     x.reshaped(kVars, nf).row(0) *= volume / solids_volume(fine, x);
     const auto t0 = std::chrono::steady_clock::now();
     Eigen::VectorXd xn = x;
-    NewtonReport n = steady_newton(scene, fine, volume, 0.0, xn);
+    NewtonReport n = coupled_steady_newton(scene, fine, volume, 0.0, xn);
     std::string route = "steady Newton";
     if (!n.converged) {
       route = "time marching (Newton alone: " + n.reason + ")";
@@ -327,7 +317,7 @@ TEST(CoupledPartFilled, DISABLED_GridSequencingCarriesCaseSixToFinerGrids) {
     std::fflush(stdout);
     ASSERT_TRUE(n.converged) << n.reason;
     const Eigen::VectorXd x_ns = xn;
-    auto solve = [&](double s, Eigen::VectorXd& xs) { return steady_newton(scene, fine, volume, s, xs); };
+    auto solve = [&](double s, Eigen::VectorXd& xs) { return coupled_steady_newton(scene, fine, volume, s, xs); };
     const ContinuationReport cr = continue_in_parameter(solve, xn, ContinuationOptions{});
     const double t_all = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::printf("[coupled grid sequencing] h = %.5f m: case 06 wall %s, %zu steps (%d failed), %d Newton iterations, "
@@ -357,7 +347,7 @@ TEST(CoupledPartFilled, DISABLED_CaseSixAtFortyTwoAndSixtyFiveRpmByContinuationI
       Scene sc = to;
       sc.operation.rpm = from.operation.rpm + s * (to.operation.rpm - from.operation.rpm);
       sc.models.friction.k_lo = from.models.friction.k_lo + s * (to.models.friction.k_lo - from.models.friction.k_lo);
-      return steady_newton(sc, c.mesh, c.volume, 1.0, xs);
+      return coupled_steady_newton(sc, c.mesh, c.volume, 1.0, xs);
     };
     const auto t0 = std::chrono::steady_clock::now();
     const ContinuationReport cr = continue_in_parameter(solve, x, ContinuationOptions{});
@@ -388,7 +378,7 @@ TEST(CoupledPartFilled, SmallestSingularValueAlongTheWallContinuationAtFortyTwoR
   ASSERT_TRUE(m.converged) << m.reason;
   std::vector<std::pair<double, double>> sigma;
   auto solve = [&](double s, Eigen::VectorXd& xs) {
-    const NewtonReport rep = steady_newton(scene, mesh, volume, s, xs);
+    const NewtonReport rep = coupled_steady_newton(scene, mesh, volume, s, xs);
     if (rep.converged) {
       DiscretisationOptions o;
       o.wall_homotopy = s;
@@ -429,7 +419,7 @@ TEST(CoupledPartFilled, ArclengthContinuationFollowsTheWallBranchPastItsFoldAtFo
   ASSERT_TRUE(m.converged) << m.reason;
   std::vector<std::pair<double, Eigen::VectorXd>> points;
   auto solve = [&](double s, Eigen::VectorXd& xs) {
-    const NewtonReport rep = steady_newton(scene, mesh, volume, s, xs);
+    const NewtonReport rep = coupled_steady_newton(scene, mesh, volume, s, xs);
     if (rep.converged) points.emplace_back(s, xs);
     return rep;
   };
@@ -452,7 +442,7 @@ TEST(CoupledPartFilled, ArclengthContinuationFollowsTheWallBranchPastItsFoldAtFo
               angle_of(scene, mesh, xa));
   if (a.converged) {
     Eigen::VectorXd check = xa;
-    EXPECT_LE(steady_newton(scene, mesh, volume, 1.0, check).residual_history.front(), 1e-8);
+    EXPECT_LE(coupled_steady_newton(scene, mesh, volume, 1.0, check).residual_history.front(), 1e-8);
   }
 }
 
