@@ -6,6 +6,8 @@
 #include <limits>
 #include <stdexcept>
 
+#include "closures/smooth_bounds.hpp"
+
 namespace drumcal {
 
 double i2d_planar(double Dxx, double Dyy, double Dxy) {
@@ -33,9 +35,9 @@ PfrValue johnson_jackson_p_fr(double alpha_s, double alpha_min, double alpha_max
 }
 
 double coulomb_frictional_viscosity(double p, double sin_beta, double i2d, double i2d_floor,
-                                    double mu_max) {
+                                    double mu_max, double cap_width) {
   const double mu = p * sin_beta / (2.0 * std::sqrt(std::max(i2d, i2d_floor)));
-  return std::min(mu, mu_max);
+  return smooth_cap(mu, mu_max, cap_width);
 }
 
 double mu_i_shear_rate(double i2d, double i2d_floor) {
@@ -99,13 +101,13 @@ MuIValue mu_i_barker_gray(double I, double mu_s, double mu_2, double I_0, double
 double mu_i_frictional_viscosity(double alpha_s, double p, double i2d, double d_s, double rho_s,
                                  double mu_s, double mu_2, double I_0, double i2d_floor,
                                  double mu_max, const BarkerGrayJunction* barker_gray,
-                                 double alpha_bg) {
+                                 double alpha_bg, double cap_width) {
   if (alpha_s <= 0.0 || p <= 0.0) return 0.0;
   const double gd = mu_i_shear_rate(i2d, i2d_floor);
   const double I = inertial_number(gd, d_s, p, rho_s);
   const double mu = barker_gray ? mu_i_barker_gray(I, mu_s, mu_2, I_0, alpha_bg, *barker_gray).mu
                                 : mu_i_jop(I, mu_s, mu_2, I_0).mu;
-  return std::min(mu * p / (alpha_s * gd), mu_max);
+  return smooth_cap(mu * p / (alpha_s * gd), mu_max, cap_width);
 }
 
 namespace {
@@ -123,7 +125,7 @@ class SchaefferViscosity final : public FrictionalViscosity {
     FrictionalStress out;
     if (in.alpha_s > p_.spec.alpha_min)
       out.mu_fr = coulomb_frictional_viscosity(in.p_s, sin_beta_, in.i2d, p_.reg.i2d_floor_s2,
-                                               p_.reg.mu_fr_max_pas);
+                                               p_.reg.mu_fr_max_pas, p_.mu_cap_width);
     return out;
   }
   std::string name() const override { return "schaeffer"; }
@@ -144,7 +146,7 @@ class JohnsonJacksonViscosity final : public FrictionalViscosity {
     out.p_fr = pf.p_fr;
     out.dp_fr_dalpha = pf.dp_fr_dalpha;
     out.mu_fr = coulomb_frictional_viscosity(pf.p_fr, sin_beta_, in.i2d, p_.reg.i2d_floor_s2,
-                                             p_.reg.mu_fr_max_pas);
+                                             p_.reg.mu_fr_max_pas, p_.mu_cap_width);
     return out;
   }
   std::string name() const override { return "johnson_jackson"; }
@@ -162,7 +164,7 @@ class ProposedViscosity final : public FrictionalViscosity {
     FrictionalStress out;
     const double k = proposed_k(in.alpha_s, p_.spec.k_lo, p_.spec.k_hi, p_.spec.alpha_split,
                                 p_.spec.blend_width);
-    out.mu_fr = std::min(k * in.p_s, p_.reg.mu_fr_max_pas);
+    out.mu_fr = smooth_cap(k * in.p_s, p_.reg.mu_fr_max_pas, p_.mu_cap_width);
     return out;
   }
   std::string name() const override { return "proposed"; }
@@ -184,7 +186,7 @@ class MuIViscosity final : public FrictionalViscosity {
                                           p_.spec.mu_s, p_.spec.mu_2, p_.spec.I_0,
                                           p_.reg.i2d_floor_s2, p_.reg.mu_fr_max_pas,
                                           p_.reg.mu_i_barker_gray ? &junction_ : nullptr,
-                                          p_.reg.mu_i_barker_gray_alpha);
+                                          p_.reg.mu_i_barker_gray_alpha, p_.mu_cap_width);
     return out;
   }
   std::string name() const override { return "mu_i"; }

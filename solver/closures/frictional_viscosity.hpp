@@ -76,6 +76,9 @@ struct FrictionalParameters {
   RegularisationSpec reg;
   double d_s = 3e-3;       ///< particles.diameter_m (mu_i's inertial number)
   double rho_s = 2500.0;   ///< particles.density_kgm3 (mu_i's inertial number)
+  /// Width w of the cap of mu_fr at mu_fr_max_pas (closures/smooth_bounds.hpp smooth_cap):
+  /// 0 = the sharp min (the segregated step); the coupled step sets coupled_cap_width.
+  double mu_cap_width = 0.0;
 };
 
 /// Factory: frictional_viscosities() (every model listed explicitly).
@@ -100,9 +103,9 @@ PfrValue johnson_jackson_p_fr(double alpha_s, double alpha_min, double alpha_max
                               double n, double p, double packing_ratio);
 
 /// Coulomb-type frictional viscosity of Eqs. (19) and (24): p sin(beta) / (2 sqrt(max(I2D,floor))),
-/// capped at mu_max.
+/// capped at mu_max (smooth_cap of width cap_width; 0 = the sharp min).
 double coulomb_frictional_viscosity(double p, double sin_beta, double i2d, double i2d_floor,
-                                    double mu_max);
+                                    double mu_max, double cap_width = 0.0);
 
 // ---- mu(I) rheology (models.friction.model = "mu_i") -------------------------------------------
 
@@ -149,11 +152,12 @@ MuIValue mu_i_barker_gray(double I, double mu_s, double mu_2, double I_0, double
                           const BarkerGrayJunction& j);
 
 /// mu_fr of the mu(I) rheology [Pa s]: mu(I) p / (alpha_s |gamma_dot|), |gamma_dot| and I from
-/// mu_i_shear_rate and inertial_number, capped at mu_max; 0 where alpha_s <= 0 or p <= 0.
-/// `barker_gray` null: Jop's curve; else the regularised one.
+/// mu_i_shear_rate and inertial_number, capped at mu_max (smooth_cap of width cap_width; 0 = the
+/// sharp min); 0 where alpha_s <= 0 or p <= 0. `barker_gray` null: Jop's curve; else the
+/// regularised one.
 double mu_i_frictional_viscosity(double alpha_s, double p, double i2d, double d_s, double rho_s,
                                  double mu_s, double mu_2, double I_0, double i2d_floor,
                                  double mu_max, const BarkerGrayJunction* barker_gray,
-                                 double alpha_bg);
+                                 double alpha_bg, double cap_width = 0.0);
 
 }  // namespace drumcal

@@ -27,12 +27,10 @@ Discretisation::Discretisation(const Scene& scene, DrumMesh mesh, Discretisation
     throw std::invalid_argument("coupled::Discretisation: momentum_sink needs one value per cell");
   if (!(opt_.wall_homotopy >= 0.0 && opt_.wall_homotopy <= 1.0))
     throw std::invalid_argument("coupled::Discretisation: wall_homotopy must be in [0, 1]");
-  // With smooth caps (coupled_cap_width > 0) the residual caps mu_fr itself (smooth_cap): the
-  // model's own sharp cap moves 1e3 times higher, where the smooth cap has flattened to c.
-  RegularisationSpec friction_reg = scene_.numerics.regularisation;
-  if (friction_reg.coupled_cap_width > 0.0) friction_reg.mu_fr_max_pas *= 1e3;
-  friction_ = make_frictional_viscosity(scene_.models.friction.model,
-                                        {scene_.particles.alpha_max, scene_.models.friction, friction_reg});
+  // The frictional viscosity's cap is smooth in the coupled step (coupled_cap_width).
+  FrictionalParameters fp{scene_.particles.alpha_max, scene_.models.friction, scene_.numerics.regularisation};
+  fp.mu_cap_width = scene_.numerics.regularisation.coupled_cap_width;
+  friction_ = make_frictional_viscosity(scene_.models.friction.model, fp);
   wall_ = make_wall_model(scene_.wall.solids, {scene_.particles.alpha_max, scene_.particles.density_kgm3, scene_.wall,
                                                scene_.numerics.regularisation});
   wall_kind_ = wall_kind_of(scene_.wall.solids);

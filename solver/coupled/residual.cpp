@@ -57,8 +57,7 @@ std::vector<CellClosures> Residual::closures(const Eigen::VectorXd& x) const {
         ktgf::plastic_pressure(a, reg.plastic_pressure_pa, reg.plastic_onset, amax, reg.plastic_exponent);
     k.p_kin = ktgf::solids_pressure(a, rho, e, k.g0, k.theta) + pl.value;
     const double c_kin = ktgf::dsolids_pressure_dalpha(a, rho, e, k.g0, g0.slope, k.theta) + pl.slope;
-    FrictionalStress fr = d_.friction().evaluate({a, k.p_kin, i2d_planar(dxx, dyy, dxy)});
-    if (reg.coupled_cap_width > 0.0) fr.mu_fr = smooth_cap(fr.mu_fr, reg.mu_fr_max_pas, reg.coupled_cap_width);
+    const FrictionalStress fr = d_.friction().evaluate({a, k.p_kin, i2d_planar(dxx, dyy, dxy)});
     k.p_fr = fr.p_fr;
     k.p_s = k.p_kin + fr.p_fr;
     k.c_s = c_kin + fr.dp_fr_dalpha;
