@@ -28,7 +28,8 @@ Discretisation::Discretisation(const Scene& scene, DrumMesh mesh, Discretisation
   if (!(opt_.wall_homotopy >= 0.0 && opt_.wall_homotopy <= 1.0))
     throw std::invalid_argument("coupled::Discretisation: wall_homotopy must be in [0, 1]");
   // The frictional viscosity's cap is smooth in the coupled step (coupled_cap_width).
-  FrictionalParameters fp{scene_.particles.alpha_max, scene_.models.friction, scene_.numerics.regularisation};
+  FrictionalParameters fp{scene_.particles.alpha_max, scene_.models.friction, scene_.numerics.regularisation,
+                          scene_.particles.diameter_m, scene_.particles.density_kgm3};
   fp.mu_cap_width = scene_.numerics.regularisation.coupled_cap_width;
   friction_ = make_frictional_viscosity(scene_.models.friction.model, fp);
   wall_ = make_wall_model(scene_.wall.solids, {scene_.particles.alpha_max, scene_.particles.density_kgm3, scene_.wall,
