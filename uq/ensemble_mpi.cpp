@@ -351,7 +351,12 @@ void run_ensemble(const std::string& study_file, const EnsembleOptions& opt, con
   int len = static_cast<int>(error.size());
   MPI_Bcast(&len, 1, MPI_INT, 0, MPI_COMM_WORLD);
   if (len > 0) {
-    if (rank == 0) throw InputError(error);
+    if (size == 1) throw InputError(error);
+    // Under mpirun a rank that exits non-zero ends the job: rank 0 prints the error (as the
+    // driver prints an InputError) before any rank leaves the barrier, so the message is never
+    // lost to a worker's early exit.
+    if (rank == 0) std::cerr << "drumcal: error: " << error << std::endl;
+    MPI_Barrier(MPI_COMM_WORLD);
     throw SilentExit(2);
   }
   std::signal(SIGINT, rank == 0 ? on_ensemble_signal_rank0 : on_ensemble_signal_worker);
