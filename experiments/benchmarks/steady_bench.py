@@ -18,27 +18,13 @@ from the cold transient; the ratios transient / steady (target of issue 4: >= 20
 steady evaluation < 1 s at 5 mm) and cold / warm after the 5 % change (target >= 3).
 """
 import argparse
-import json
 import os
-import subprocess
 import sys
 import tempfile
 
-from bench_io import print_and_write_json
+from bench_io import drumcal_run, print_and_write_json
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-SCENE = os.path.join(ROOT, "experiments", "study", "case06.toml")
-
-
-def run(drumcal, out, sets, start=None):
-    cmd = [drumcal, "run", SCENE, "--quiet", "--out", out, "--set", "outputs.png=false", "--set", "outputs.vtk=false"]
-    for s in sets:
-        cmd += ["--set", s]
-    if start:
-        cmd += ["--from", start]
-    subprocess.run(cmd, capture_output=True, text=True)
-    with open(os.path.join(out, "result.json")) as f:
-        return json.load(f)
 
 
 def main():
@@ -59,7 +45,7 @@ def main():
     routes = {}
     with tempfile.TemporaryDirectory() as tmp:
         def go(name, sets, start=None):
-            r = run(a.drumcal, os.path.join(tmp, name), sets, start)
+            r = drumcal_run(a.drumcal, os.path.join(tmp, name), sets, start)
             routes[name] = {
                 "status": r["status"], "reason": r.get("reason"), "mode": r.get("mode"),
                 "mode_reason": r.get("mode_reason"), "steadiness": r.get("steadiness"),

@@ -30,25 +30,10 @@ import sys
 import tempfile
 import tomllib
 
-from bench_io import print_and_write_json
+from bench_io import drumcal_run, print_and_write_json
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCENE = os.path.join(ROOT, "experiments", "study", "case06.toml")
-
-
-def run(drumcal, out, sets, start=None):
-    cmd = [drumcal, "run", SCENE, "--quiet", "--out", out, "--set", "outputs.png=false",
-           "--set", "outputs.vtk=false"]
-    for s in sets:
-        cmd += ["--set", s]
-    if start:
-        cmd += ["--from", start]
-    p = subprocess.run(cmd, capture_output=True, text=True)
-    path = os.path.join(out, "result.json")
-    if p.returncode != 0 or not os.path.exists(path):
-        return {"status": "failed", "reason": (p.stderr or p.stdout).strip()[-400:]}
-    with open(path) as f:
-        return json.load(f)
 
 
 def resolved_value(drumcal, sets, key):
@@ -90,14 +75,14 @@ def main():
             q_sets = p_sets + [f"{ch_key}={v!r}"]
             d = lambda n: os.path.join(tmp, f"{rpm:g}-{n}")
             futs = {
-                "reference": pool.submit(run, a.drumcal, d("reference"), fixed + q_sets + [f"numerics.revolutions={a.ref_revs}"]),
-                "base": pool.submit(run, a.drumcal, d("base"), fixed + p_sets + [f"numerics.revolutions={a.cold_revs}"]),
+                "reference": pool.submit(drumcal_run, a.drumcal, d("reference"), fixed + q_sets + [f"numerics.revolutions={a.ref_revs}"]),
+                "base": pool.submit(drumcal_run, a.drumcal, d("base"), fixed + p_sets + [f"numerics.revolutions={a.cold_revs}"]),
             }
             base = futs["base"].result()
-            futs["cold"] = pool.submit(run, a.drumcal, d("cold"), fixed + q_sets + [f"numerics.revolutions={a.cold_revs}"])
-            futs["cold_short"] = pool.submit(run, a.drumcal, d("cold_short"), fixed + q_sets + [f"numerics.revolutions={warm_revs[0]}"])
+            futs["cold"] = pool.submit(drumcal_run, a.drumcal, d("cold"), fixed + q_sets + [f"numerics.revolutions={a.cold_revs}"])
+            futs["cold_short"] = pool.submit(drumcal_run, a.drumcal, d("cold_short"), fixed + q_sets + [f"numerics.revolutions={warm_revs[0]}"])
             for w in warm_revs:
-                futs[f"warm_{w:g}"] = pool.submit(run, a.drumcal, d(f"warm_{w:g}"),
+                futs[f"warm_{w:g}"] = pool.submit(drumcal_run, a.drumcal, d(f"warm_{w:g}"),
                                                   fixed + q_sets + [f"numerics.revolutions={w}"],
                                                   d("base") if base.get("status") == "ok" else None)
             res = {k: f.result() for k, f in futs.items()}

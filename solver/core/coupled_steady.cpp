@@ -4,8 +4,10 @@
 #include <cmath>
 #include <cstdio>
 #include <exception>
+#include <memory>
 
 #include "common/input_error.hpp"
+#include "common/progress.hpp"
 #include "core/two_fluid_solver.hpp"
 #include "coupled/newton.hpp"
 #include "scene/choices.hpp"
@@ -32,15 +34,31 @@ void add_times(CoupledStepReport& r, double jac, double lu) {
 
 /// Cold route: march at s = 0, continuation in s to 1. Returns false with rep.reason on failure.
 bool march_and_continue(const Scene& scene, const DrumMesh& mesh, Eigen::VectorXd& x, double& volume,
-                        CoupledStepReport& rep) {
+                        CoupledStepReport& rep, bool progress) {
   coupled::DiscretisationOptions o0;
   o0.wall_homotopy = 0.0;
   const coupled::Discretisation d0(scene, mesh, o0);
   x = coupled_cold_start(scene, d0);
   volume = coupled::solids_volume(mesh, x);
-  const coupled::MarchReport m = coupled::march_to_steady(coupled::Residual(d0, volume), x, coupled::MarchOptions{});
+  coupled::MarchOptions mo;
+  mo.jacobian_max_age = scene.numerics.coupled_jacobian_reuse;
+  // Progress of the march: decades of the steady residual from its start down to the handover.
+  std::unique_ptr<ProgressLine> march_line;
+  if (progress)
+    mo.on_step = [&](const coupled::MarchReport& m, double r0) {
+      if (!march_line)
+        march_line = std::make_unique<ProgressLine>("drumcal coupled march", std::log10(std::max(r0, 10 * mo.handover_residual) / mo.handover_residual),
+                                                    "decades", 2.0);
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "step %d, t %.3g s, dt %.2g s, steady residual %.2e (handover %.0e)", m.steps,
+                    m.time_s, m.dt.back(), m.steady_residual.back(), mo.handover_residual);
+      march_line->update(std::max(0.0, std::log10(r0 / m.steady_residual.back())), buf);
+    };
+  const coupled::MarchReport m = coupled::march_to_steady(coupled::Residual(d0, volume), x, mo);
+  if (march_line) march_line->finish(m.converged ? "" : "failed");
   rep.march_steps = m.steps;
   rep.newton_iterations += m.step_newton_iterations + m.steady.iterations;
+  rep.jacobian_evaluations += m.jacobian_evaluations;
   add_times(rep, m.jacobian_s, m.factorisation_s);
   char buf[300];
   if (!m.converged) {
@@ -50,9 +68,20 @@ bool march_and_continue(const Scene& scene, const DrumMesh& mesh, Eigen::VectorX
     return false;
   }
   if (d0.wall_kind() == coupled::WallKind::NoSlip) return true;  // s does not enter F
+  coupled::JacobianCache cache;  // one Jacobian may serve several values of s
+  coupled::ContinuationOptions co;
+  ProgressLine cont_line("drumcal coupled continuation", 1.0, "homotopy", 2.0);
+  cont_line.set_enabled(progress);
+  co.on_step = [&](double s, int steps) { cont_line.update(s, "wall homotopy, step " + std::to_string(steps)); };
   const coupled::ContinuationReport c = coupled::continue_in_parameter(
-      [&](double s, Eigen::VectorXd& xs) { return coupled_steady_newton(scene, mesh, volume, s, xs); }, x,
-      coupled::ContinuationOptions{});
+      [&](double s, Eigen::VectorXd& xs) {
+        const coupled::NewtonReport n = coupled_steady_newton(scene, mesh, volume, s, xs, &cache);
+        rep.jacobian_evaluations += n.jacobian_evaluations;
+        if (!n.converged) cache.clear();
+        return n;
+      },
+      x, co);
+  cont_line.finish(c.converged ? "" : "stalled");
   rep.continuation_steps = static_cast<long>(c.s.size()) - 1;
   rep.newton_iterations += c.newton_iterations;
   add_times(rep, c.jacobian_s, c.factorisation_s);
@@ -68,14 +97,15 @@ bool march_and_continue(const Scene& scene, const DrumMesh& mesh, Eigen::VectorX
 }  // namespace
 
 coupled::NewtonReport coupled_steady_newton(const Scene& scene, const DrumMesh& mesh, double volume,
-                                            double wall_homotopy, Eigen::VectorXd& x) {
+                                            double wall_homotopy, Eigen::VectorXd& x, coupled::JacobianCache* cache) {
   coupled::DiscretisationOptions o;
   o.wall_homotopy = wall_homotopy;
   const coupled::Discretisation d(scene, mesh, o);
   coupled::NewtonOptions n;
   n.tol = kCoupledSteadyTol;
-  n.max_iterations = 15;
-  return coupled::newton_solve(coupled::Residual(d, volume), x, n);
+  n.jacobian_max_age = scene.numerics.coupled_jacobian_reuse;
+  n.max_iterations = n.jacobian_max_age > 1 ? 30 : 15;  // modified Newton converges linearly
+  return coupled::newton_solve(coupled::Residual(d, volume), x, n, nullptr, cache);
 }
 
 Eigen::VectorXd coupled_cold_start(const Scene& scene, const coupled::Discretisation& d) {
@@ -95,7 +125,7 @@ Eigen::VectorXd coupled_cold_start(const Scene& scene, const coupled::Discretisa
 }
 
 
-CoupledSteadyOutcome solve_coupled_steady(const Scene& scene, const FlowField* initial) {
+CoupledSteadyOutcome solve_coupled_steady(const Scene& scene, const FlowField* initial, bool progress) {
   const auto t0 = std::chrono::steady_clock::now();
   CoupledSteadyOutcome out;
   CoupledStepReport& rep = out.report;
@@ -118,6 +148,7 @@ CoupledSteadyOutcome solve_coupled_steady(const Scene& scene, const FlowField* i
         volume = coupled::solids_volume(mesh, x);
         const coupled::NewtonReport w = coupled_steady_newton(scene, mesh, volume, 1.0, x);
         rep.newton_iterations += w.iterations;
+        rep.jacobian_evaluations += w.jacobian_evaluations;
         add_times(rep, w.jacobian_s, w.factorisation_s);
         done = w.converged;
         if (done)
@@ -130,7 +161,7 @@ CoupledSteadyOutcome solve_coupled_steady(const Scene& scene, const FlowField* i
     }
     if (!done) {
       rep.route = warm_note.empty() ? "march + wall continuation" : "warm Newton, then march + wall continuation";
-      done = march_and_continue(scene, mesh, x, volume, rep);
+      done = march_and_continue(scene, mesh, x, volume, rep, progress);
       if (!done) rep.reason = warm_note + rep.reason;
     }
     if (done) {

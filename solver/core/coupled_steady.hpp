@@ -27,12 +27,16 @@ struct CoupledSteadyOutcome {
   double mass_error_rel = 0.0;  ///< (V_s(state) - V_s(start)) / V_s(start)
 };
 
-CoupledSteadyOutcome solve_coupled_steady(const Scene& scene, const FlowField* initial);
+/// progress: progress lines on stderr for the cold route's march (decades of the steady residual
+/// down to the handover) and its wall continuation (s from 0 to 1).
+CoupledSteadyOutcome solve_coupled_steady(const Scene& scene, const FlowField* initial, bool progress = false);
 
 /// Steady Newton on F(x; s), s the wall homotopy (coupled::DiscretisationOptions::wall_homotopy),
-/// from x in place, with the route's settings: tolerance kCoupledSteadyTol, 15 iterations.
+/// from x in place, with the route's settings: tolerance kCoupledSteadyTol, 15 iterations (30
+/// with a reused Jacobian, numerics.coupled_jacobian_reuse > 1); cache: the Jacobian of an earlier solve on the same mesh.
 coupled::NewtonReport coupled_steady_newton(const Scene& scene, const DrumMesh& mesh, double volume,
-                                            double wall_homotopy, Eigen::VectorXd& x);
+                                            double wall_homotopy, Eigen::VectorXd& x,
+                                            coupled::JacobianCache* cache = nullptr);
 
 /// The cold start: the scene's initial bed (numerics.initial_bed) turning rigidly with the drum,
 /// as coupled unknowns (alpha_s, u_s per cell) on d's mesh.

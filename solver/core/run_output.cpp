@@ -40,6 +40,7 @@ std::string result_json(const Scene& scene, const RunResult& r) {
   if (r.coupled.attempted) {
     const CoupledStepReport& c = r.coupled;
     j["coupled_step"] = {{"converged", c.converged}, {"route", c.route}, {"newton_iterations", c.newton_iterations},
+                         {"jacobian_evaluations", c.jacobian_evaluations},
                          {"continuation_steps", c.continuation_steps}, {"march_steps", c.march_steps},
                          {"scaled_residual", std::isfinite(c.scaled_residual) ? nlohmann::json(c.scaled_residual) : nlohmann::json()}, {"jacobian_s", c.jacobian_s},
                          {"factorisation_s", c.factorisation_s}, {"wall_time_s", c.wall_time_s},

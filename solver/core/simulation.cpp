@@ -115,9 +115,9 @@ RunResult run_steady_segregated(const Scene& scene, const RunOptions& options) {
 /// The text of the coupled step's counts in mode_reason.
 std::string coupled_summary(const CoupledStepReport& c) {
   char buf[400];
-  std::snprintf(buf, sizeof buf, "%s: %ld Newton iterations, %ld continuation steps, %ld march steps, %.3g s "
-                "(Jacobians %.3g s, factorisations %.3g s)", c.route.c_str(), c.newton_iterations, c.continuation_steps,
-                c.march_steps, c.wall_time_s, c.jacobian_s, c.factorisation_s);
+  std::snprintf(buf, sizeof buf, "%s: %ld Newton iterations (%ld Jacobians), %ld continuation steps, %ld march steps, "
+                "%.3g s (Jacobians %.3g s, factorisations %.3g s)", c.route.c_str(), c.newton_iterations,
+                c.jacobian_evaluations, c.continuation_steps, c.march_steps, c.wall_time_s, c.jacobian_s, c.factorisation_s);
   std::string out = buf;
   if (std::isfinite(c.scaled_residual)) {
     std::snprintf(buf, sizeof buf, ", scaled residual %.3g", c.scaled_residual);
@@ -130,7 +130,7 @@ std::string coupled_summary(const CoupledStepReport& c) {
 RunResult run_steady(const Scene& scene, const RunOptions& options) {
   if (step_kinds().get(scene.numerics.step) != StepKind::kCoupled) return run_steady_segregated(scene, options);
   const auto t_start = std::chrono::steady_clock::now();
-  const CoupledSteadyOutcome co = solve_coupled_steady(scene, options.initial);
+  const CoupledSteadyOutcome co = solve_coupled_steady(scene, options.initial, options.progress);
   if (!co.report.converged) {
     // A study containing a case the coupled step cannot reach goes on with the segregated step.
     RunResult res = run_steady_segregated(scene, options);

@@ -23,6 +23,7 @@ struct CoupledStepReport {
   std::string route;              ///< "warm Newton" or "march + wall continuation"
   std::string reason;             ///< why it failed (empty on success)
   long newton_iterations = 0;     ///< linear solves of the whole route (march steps, continuation, final Newton)
+  long jacobian_evaluations = 0;  ///< fresh Jacobians of the route (fewer than the linear solves with numerics.coupled_jacobian_reuse > 1)
   long continuation_steps = 0;    ///< accepted steps of the wall continuation in s
   long march_steps = 0;           ///< accepted backward-Euler steps of the march
   double scaled_residual = NAN;   ///< max_i |F_i| / row_scale_i of the steady residual at the final state (NAN: not reached)

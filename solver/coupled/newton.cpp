@@ -2,10 +2,10 @@
 
 #include <chrono>
 #include <cmath>
+#include <optional>
 
 #include <Eigen/SparseLU>
 
-#include "linear/klu_refactor_lu.hpp"
 
 namespace drumcal::coupled {
 
@@ -13,10 +13,19 @@ namespace {
 double now_s() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
+/// Whether a solve was easy enough to lengthen the next step: at most easy_iterations linear
+/// solves, or at most twice that on at most one fresh Jacobian (modified Newton converges
+/// linearly, so it takes more solves for the same difficulty).
+bool easy_solve(const NewtonReport& n, int easy_iterations) {
+  return n.iterations <= easy_iterations || (n.jacobian_evaluations <= 1 && n.iterations <= 2 * easy_iterations);
+}
 }  // namespace
 
-NewtonReport newton_solve(const Residual& R, Eigen::VectorXd& x, const NewtonOptions& opt, const BackwardEulerTerms* be) {
+NewtonReport newton_solve(const Residual& R, Eigen::VectorXd& x, const NewtonOptions& opt, const BackwardEulerTerms* be,
+                          JacobianCache* cache_in) {
   NewtonReport rep;
+  JacobianCache local;
+  JacobianCache& cache = cache_in ? *cache_in : local;
   const Discretisation& d = R.discretisation();
   const Eigen::VectorXd rs = R.row_scale(be);
   auto norm = [&](const Eigen::VectorXd& F) { return F.cwiseQuotient(rs).lpNorm<Eigen::Infinity>(); };
@@ -32,11 +41,21 @@ NewtonReport newton_solve(const Residual& R, Eigen::VectorXd& x, const NewtonOpt
     V[kVars * c + 1] = V[kVars * c + 2] = d.scene().particles.density_kgm3 * d.scene().particles.alpha_max * A;
   }
   if (R.is_volume_row(0, be)) V[0] = 0.0;
-  ColouredJacobian jac(R);
-  rep.colours = jac.colours();
-  KluRefactorLU lu;
+  std::optional<ColouredJacobian> jac;  // built at the first fresh Jacobian of this solve
+  const int max_age = std::max(1, opt.jacobian_max_age);
+  // This solve's matrix from the cached Jacobian (its x_J, this solve's dt and x_old, or the
+  // steady volume row); false when the cache cannot serve this kind of solve.
+  auto assemble_from_cache = [&]() -> bool {
+    if (!cache.valid_ || cache.rest_.rows() != x.size() || (be && cache.rest_is_steady_)) return false;
+    cache.matrix_ = cache.rest_;
+    if (be) cache.matrix_.coeffs() += R.accumulation_jacobian(cache.x_J_, be->x_old, cache.rest_).coeffs() / be->dt;
+    else if (!cache.rest_is_steady_) R.set_volume_row(cache.matrix_);
+    return true;
+  };
   Eigen::VectorXd F = R(x, be), F_new, x_new;
   double r = norm(F), dtau = opt.ptc_dtau0;
+  bool factorised = false;   // cache.lu_ holds this solve's unshifted matrix
+  bool force_fresh = false;  // the last step on a reused Jacobian was poor
   rep.residual_history.push_back(r);
   rep.worst_row_history.push_back(worst_row(F));
   for (int it = 0; it < opt.max_iterations; ++it) {
@@ -49,17 +68,50 @@ NewtonReport newton_solve(const Residual& R, Eigen::VectorXd& x, const NewtonOpt
       break;
     }
     double t0 = now_s();
-    Eigen::SparseMatrix<double> J = jac.evaluate(x, be);
     const bool continuation = opt.pseudo_transient && dtau < opt.ptc_dtau_max;
-    if (continuation)
-      for (int i = 0; i < x.size(); ++i) J.coeffRef(i, i) -= V[i] / dtau;  // F is the net force: V dx/dtau = F(x + dx)
+    bool fresh = continuation || force_fresh || !cache.valid_ || cache.age_ >= max_age;
+    bool need_factor = false;
+    if (!fresh && !factorised) {
+      if (assemble_from_cache()) need_factor = true;
+      else fresh = true;
+    }
+    if (fresh) {
+      if (!jac) {
+        jac.emplace(R);
+        rep.colours = jac->colours();
+      }
+      cache.matrix_ = jac->evaluate(x, be);
+      ++rep.jacobian_evaluations;
+      cache.rest_ = cache.matrix_;
+      if (be) cache.rest_.coeffs() -= R.accumulation_jacobian(x, be->x_old, cache.matrix_).coeffs() / be->dt;
+      cache.rest_is_steady_ = be == nullptr;
+      cache.x_J_ = x;
+      cache.valid_ = true;
+      cache.age_ = 0;
+      force_fresh = false;
+      if (continuation)
+        for (int i = 0; i < x.size(); ++i) cache.matrix_.coeffRef(i, i) -= V[i] / dtau;  // F is the net force: V dx/dtau = F(x + dx)
+      need_factor = true;
+    }
     rep.jacobian_s += now_s() - t0;
     t0 = now_s();
-    const bool ok = lu.factorize(J);
-    const Eigen::VectorXd dx = ok ? lu.solve(-F) : Eigen::VectorXd();
+    bool ok = true;
+    if (need_factor) {
+      ok = cache.lu_.factorize(cache.matrix_);
+      ++rep.factorisations;
+      factorised = ok && !continuation;
+    }
+    const Eigen::VectorXd dx = ok ? cache.lu_.solve(-F) : Eigen::VectorXd();
     rep.factorisation_s += now_s() - t0;
     ++rep.iterations;
+    ++cache.age_;
     if (dx.size() == 0) {
+      if (!fresh) {  // a stale Jacobian may be singular where a fresh one is not
+        force_fresh = true;
+        factorised = false;
+        --it;
+        continue;
+      }
       rep.reason = "singular Jacobian at iteration " + std::to_string(it);
       break;
     }
@@ -89,8 +141,18 @@ NewtonReport newton_solve(const Residual& R, Eigen::VectorXd& x, const NewtonOpt
         if (lambda < opt.min_step) break;
       }
       if (lambda < opt.min_step) {
+        if (!fresh) {  // the reused Jacobian's direction failed: retry this iterate with a fresh one
+          force_fresh = true;
+          factorised = false;
+          --it;
+          continue;
+        }
         rep.reason = "line search failed at iteration " + std::to_string(it) + " (residual " + std::to_string(r) + ")";
         break;
+      }
+      if (!fresh && r_new > opt.jacobian_refresh_ratio * r) {
+        force_fresh = true;
+        factorised = false;
       }
       x = x_new;
       F = F_new;
@@ -104,7 +166,7 @@ NewtonReport newton_solve(const Residual& R, Eigen::VectorXd& x, const NewtonOpt
     if (r <= opt.tol) rep.converged = true;
     else rep.reason = "no convergence in " + std::to_string(opt.max_iterations) + " iterations (residual " + std::to_string(r) + ")";
   }
-  rep.residual_evaluations = jac.residual_evaluations();
+  rep.residual_evaluations = jac ? jac->residual_evaluations() : 0;
   return rep;
 }
 
@@ -113,9 +175,19 @@ MarchReport march_to_steady(const Residual& R, Eigen::VectorXd& x, const MarchOp
   const Eigen::VectorXd rs = R.row_scale();
   NewtonOptions step;
   step.tol = opt.step_tol;
-  step.max_iterations = opt.step_max_iterations;
+  // Modified Newton's linear convergence takes more solves per step than Newton's.
+  step.max_iterations = opt.jacobian_max_age > 1 ? 2 * opt.step_max_iterations : opt.step_max_iterations;
+  step.jacobian_max_age = opt.jacobian_max_age;
+  JacobianCache cache;
+  auto account = [&](const NewtonReport& n) {
+    rep.jacobian_s += n.jacobian_s;
+    rep.factorisation_s += n.factorisation_s;
+    rep.jacobian_evaluations += n.jacobian_evaluations;
+    rep.factorisations += n.factorisations;
+  };
   double dt = opt.dt0;
   double r = R(x).cwiseQuotient(rs).lpNorm<Eigen::Infinity>();
+  const double r0 = r;
   while (r > opt.handover_residual) {
     if (rep.steps >= opt.max_steps) {
       rep.reason = "no handover in " + std::to_string(opt.max_steps) + " steps (steady residual " + std::to_string(r) + ")";
@@ -127,11 +199,11 @@ MarchReport march_to_steady(const Residual& R, Eigen::VectorXd& x, const MarchOp
     }
     Eigen::VectorXd xs = x;
     const BackwardEulerTerms be{x, dt};
-    const NewtonReport n = newton_solve(R, xs, step, &be);
+    const NewtonReport n = newton_solve(R, xs, step, &be, &cache);
     rep.step_newton_iterations += n.iterations;
-    rep.jacobian_s += n.jacobian_s;
-    rep.factorisation_s += n.factorisation_s;
+    account(n);
     if (!n.converged) {
+      cache.clear();
       ++rep.rejected_steps;
       dt *= 0.5;
       if (dt < opt.dt_min) {
@@ -146,14 +218,15 @@ MarchReport march_to_steady(const Residual& R, Eigen::VectorXd& x, const MarchOp
     rep.dt.push_back(dt);
     r = R(x).cwiseQuotient(rs).lpNorm<Eigen::Infinity>();
     rep.steady_residual.push_back(r);
-    if (n.iterations <= opt.easy_iterations) dt = std::min(opt.dt_max, dt * opt.grow);
+    if (opt.on_step) opt.on_step(rep, r0);
+    if (easy_solve(n, opt.easy_iterations)) dt = std::min(opt.dt_max, dt * opt.grow);
   }
   NewtonOptions steady;
   steady.tol = opt.tol;
   steady.max_iterations = opt.steady_max_iterations;
-  rep.steady = newton_solve(R, x, steady);
-  rep.jacobian_s += rep.steady.jacobian_s;
-  rep.factorisation_s += rep.steady.factorisation_s;
+  steady.jacobian_max_age = opt.jacobian_max_age;
+  rep.steady = newton_solve(R, x, steady, nullptr, &cache);
+  account(rep.steady);
   rep.converged = rep.steady.converged;
   if (!rep.converged) rep.reason = "steady Newton after the march: " + rep.steady.reason;
   return rep;
@@ -206,7 +279,8 @@ ContinuationReport continue_in_parameter(const std::function<NewtonReport(double
     ds_prev = step;
     rep.s.push_back(s);
     rep.iterations.push_back(n.iterations);
-    if (n.iterations <= opt.easy_iterations) ds = std::min(opt.ds_max, step * opt.grow);
+    if (opt.on_step) opt.on_step(s, static_cast<int>(rep.s.size()) - 1);
+    if (easy_solve(n, opt.easy_iterations)) ds = std::min(opt.ds_max, step * opt.grow);
   }
   rep.converged = true;
   return rep;

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "coupled/jacobian.hpp"
+#include "linear/klu_refactor_lu.hpp"
 
 namespace drumcal::coupled {
 
@@ -25,7 +26,16 @@ struct NewtonOptions {
   bool pseudo_transient = false;
   double ptc_dtau0 = 1e-3;   ///< first pseudo-time step [s]
   double ptc_dtau_max = 1e8; ///< [s]
+  /// Modified Newton, as KINSOL's msbset: one Jacobian and its factorisation serve up to this many
+  /// linear solves (1 = Newton, a fresh Jacobian at every iteration). A reused Jacobian is
+  /// refreshed early after a step that cut the residual by less than jacobian_refresh_ratio, and a
+  /// failed line search on a reused Jacobian retries with a fresh one. With a JacobianCache the
+  /// age runs across solves (the steps of a march or a continuation). Pseudo-transient
+  /// continuation iterations always take a fresh Jacobian.
+  int jacobian_max_age = 1;
+  double jacobian_refresh_ratio = 0.5;
 };
+
 
 struct NewtonReport {
   bool converged = false;
@@ -38,12 +48,39 @@ struct NewtonReport {
   double jacobian_s = 0, factorisation_s = 0;
   int colours = 0;
   long residual_evaluations = 0;
+  int jacobian_evaluations = 0;  ///< fresh coloured Jacobians
+  int factorisations = 0;        ///< LU factorisations (a reused Jacobian at a new dt needs one)
   std::string reason;
 };
 
-/// Solves F(x) = 0 (steady, be == nullptr, or one backward-Euler step) from x in place.
+/// A Jacobian kept between Newton solves: the Jacobian at x_J without its backward-Euler
+/// accumulation (Residual::accumulation_jacobian), so it serves a later step's dt and x_old
+/// exactly at x_J, and a steady solve after a march (row 0 made the volume row); plus the matrix
+/// last factorised and its LU. One cache belongs to one sequence of solves on one mesh.
+class JacobianCache {
+ public:
+  int age() const { return age_; }
+  bool valid() const { return valid_; }
+  void clear() { valid_ = false; }
+
+ private:
+  friend NewtonReport newton_solve(const Residual&, Eigen::VectorXd&, const NewtonOptions&, const BackwardEulerTerms*,
+                                   JacobianCache*);
+  bool valid_ = false;
+  bool rest_is_steady_ = false;        ///< rest_ came from a steady solve (row 0 is the volume row)
+  Eigen::SparseMatrix<double> rest_;   ///< J(x_J) minus the accumulation part
+  Eigen::VectorXd x_J_;
+  Eigen::SparseMatrix<double> matrix_; ///< the matrix last factorised (KLU's contract: alive while solving)
+  KluRefactorLU lu_;
+  int age_ = 0;
+};
+
+/// Solves F(x) = 0 (steady, be == nullptr, or one backward-Euler step) from x in place. cache:
+/// the Jacobian of earlier solves (NewtonOptions::jacobian_max_age), updated in place.
 NewtonReport newton_solve(const Residual& residual, Eigen::VectorXd& x, const NewtonOptions& opt,
-                          const BackwardEulerTerms* be = nullptr);
+                          const BackwardEulerTerms* be = nullptr, JacobianCache* cache = nullptr);
+
+struct MarchReport;
 
 /// Time marching to the steady state: backward-Euler steps F(x; x_old, dt) = 0, each solved by
 /// Newton to step_tol, dt multiplied by grow after a step that took at most easy_iterations and
@@ -61,6 +98,12 @@ struct MarchOptions {
   double handover_residual = 1e-4;  ///< steady scaled residual at which steady Newton takes over
   double tol = 1e-8;            ///< final steady tolerance
   int steady_max_iterations = 20;
+  /// NewtonOptions::jacobian_max_age of the steps and the final steady solve, one JacobianCache
+  /// over the whole march (1 = a fresh Jacobian at every Newton iteration).
+  int jacobian_max_age = 1;
+  /// Called after every accepted step (progress lines): the report so far (steps, time_s, dt,
+  /// steady_residual) and the first steady residual, before any step.
+  std::function<void(const MarchReport&, double initial_residual)> on_step;
 };
 
 struct MarchReport {
@@ -71,6 +114,7 @@ struct MarchReport {
   std::vector<double> dt;                  ///< size of every accepted step [s]
   NewtonReport steady;                     ///< the final steady Newton solve
   double jacobian_s = 0, factorisation_s = 0;
+  int jacobian_evaluations = 0, factorisations = 0;  ///< over the steps and the final solve
   std::string reason;
 };
 
@@ -87,6 +131,8 @@ struct ContinuationOptions {
   double grow = 1.5;
   int easy_iterations = 6;
   int max_steps = 200;
+  /// Called after every accepted step with the s reached and the accepted steps so far.
+  std::function<void(double s, int steps)> on_step;
 };
 struct ContinuationReport {
   bool converged = false;         ///< reached s1

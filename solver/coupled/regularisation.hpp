@@ -20,6 +20,12 @@ inline double smooth_alpha_floor(double x, double eps) {
   return 0.5 * (x + std::sqrt(x * x + eps * eps));
 }
 
+/// d alpha_+ / d x of smooth_alpha_floor: (1 + x / sqrt(x^2 + eps^2)) / 2, the step H(x) at eps = 0.
+inline double smooth_alpha_floor_slope(double x, double eps) {
+  if (eps <= 0.0) return x > 0.0 ? 1.0 : 0.0;
+  return 0.5 * (1.0 + x / std::sqrt(x * x + eps * eps));
+}
+
 /// Dilute-cell weight, `numerics.regularisation.coupled_dilute_alpha` (alpha_d) and
 /// `coupled_dilute_width` (delta):
 ///   w = (1 + tanh((alpha - alpha_d) / delta)) / 2,
@@ -29,6 +35,13 @@ inline double smooth_alpha_floor(double x, double eps) {
 inline double dilute_weight(double alpha, double alpha_d, double delta) {
   if (delta <= 0.0) return alpha > alpha_d ? 1.0 : (alpha < alpha_d ? 0.0 : 0.5);
   return 0.5 * (1.0 + std::tanh((alpha - alpha_d) / delta));
+}
+
+/// dw / d alpha of dilute_weight: (1 - tanh^2((alpha - alpha_d) / delta)) / (2 delta); 0 at delta = 0.
+inline double dilute_weight_slope(double alpha, double alpha_d, double delta) {
+  if (delta <= 0.0) return 0.0;
+  const double th = std::tanh((alpha - alpha_d) / delta);
+  return 0.5 * (1.0 - th * th) / delta;
 }
 
 /// The dilute-cell condition on the solids velocity of cell c, as a force [N m-1]:

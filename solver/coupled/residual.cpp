@@ -232,6 +232,40 @@ void Residual::evaluate(const Eigen::VectorXd& x, Eigen::VectorXd& F, const Back
   if (!be) F[0] = solids_volume(m, x) - volume_;
 }
 
+Eigen::SparseMatrix<double> Residual::accumulation_jacobian(const Eigen::VectorXd& x, const Eigen::VectorXd& x_old,
+                                                           const Eigen::SparseMatrix<double>& pattern) const {
+  const DrumMesh& m = d_.mesh();
+  const Scene& s = d_.scene();
+  const auto& reg = s.numerics.regularisation;
+  const double rho = s.particles.density_kgm3;
+  Eigen::SparseMatrix<double> G = pattern;
+  G.coeffs().setZero();
+  for (int c = 0; c < m.num_cells(); ++c) {
+    const double A = m.area(c);
+    const int i = kVars * c;
+    G.coeffRef(i, i) = -A;
+    if (!d_.options().inertia) continue;
+    const double a = smooth_alpha_floor(x[i], reg.coupled_alpha_floor_width);
+    const double da = smooth_alpha_floor_slope(x[i], reg.coupled_alpha_floor_width);
+    const double a_old = smooth_alpha_floor(x_old[i], reg.coupled_alpha_floor_width);
+    const double w = dilute_weight(a, reg.coupled_dilute_alpha, reg.coupled_dilute_width);
+    const double dw = w == 1.0 ? 0.0 : dilute_weight_slope(a, reg.coupled_dilute_alpha, reg.coupled_dilute_width);
+    for (int k = 1; k <= 2; ++k) {
+      const double mom = a * x[i + k] - a_old * x_old[i + k];
+      G.coeffRef(i + k, i + k) = -w * rho * A * a;
+      G.coeffRef(i + k, i) = -rho * A * (dw * da * mom + w * da * x[i + k]);
+    }
+  }
+  return G;
+}
+
+void Residual::set_volume_row(Eigen::SparseMatrix<double>& J) const {
+  const DrumMesh& m = d_.mesh();
+  for (int j = 0; j < J.outerSize(); ++j)
+    for (Eigen::SparseMatrix<double>::InnerIterator it(J, j); it; ++it)
+      if (it.row() == 0) it.valueRef() = j % kVars == 0 ? m.area(j / kVars) : 0.0;
+}
+
 Eigen::VectorXd Residual::row_scale(const BackwardEulerTerms* be) const {
   const DrumMesh& m = d_.mesh();
   const auto& P = d_.scene().particles;

@@ -13,6 +13,7 @@
 ///
 /// Nothing in F lags, relaxes or stabilises: every term is evaluated at x.
 #include <Eigen/Dense>
+#include <Eigen/Sparse>
 
 #include "coupled/discretisation.hpp"
 
@@ -50,6 +51,17 @@ class Residual {
     evaluate(x, F, be);
     return F;
   }
+  /// The backward-Euler accumulation's Jacobian times dt, d(dt F_acc)/dx at x, in the pattern of
+  /// `pattern` (a Jacobian of this residual; every entry of a cell's 3x3 diagonal block is in it).
+  /// F_acc is the part of the backward-Euler F that carries 1/dt, dilute weighting included:
+  /// -(alpha - alpha_old) A on continuity and -w rho A (alpha_+ u - alpha_+,old u_old) on momentum.
+  /// So J(x; x_old, dt) = J_rest(x) + accumulation_jacobian(x, x_old) / dt, where J_rest does not
+  /// depend on dt or x_old: a Jacobian computed for one step serves the next step's dt exactly
+  /// at the same x (modified Newton across the steps of a march, newton.hpp).
+  Eigen::SparseMatrix<double> accumulation_jacobian(const Eigen::VectorXd& x, const Eigen::VectorXd& x_old,
+                                                    const Eigen::SparseMatrix<double>& pattern) const;
+  /// Sets row 0 of J to the steady volume row (A_c on the alpha columns, 0 elsewhere), within J's pattern.
+  void set_volume_row(Eigen::SparseMatrix<double>& J) const;
   /// Closures of every cell at x (the first pass of evaluate()).
   std::vector<CellClosures> closures(const Eigen::VectorXd& x) const;
   /// Row scales: F_i / scale_i is dimensionless (momentum by the packed weight rho_s alpha_max g A_c,

@@ -141,6 +141,9 @@ struct RegularisationSpec {
 struct NumericsSpec {
   std::string mode = "transient";  ///< numerics.mode: "transient" or "steady"
   std::string step = "segregated";  ///< numerics.step: "segregated" or "coupled" (steady mode)
+  /// numerics.coupled_jacobian_reuse: linear solves one coupled Jacobian may serve (modified
+  /// Newton, coupled/newton.hpp; 1 = a fresh Jacobian at every Newton iteration; default 10, as KINSOL's msbset)
+  int coupled_jacobian_reuse = 10;
   std::string initial_bed = "uniform";  ///< numerics.initial_bed: "uniform" or "lithostatic"
   double cell_size_m = 5e-3;       ///< numerics.cell_size_m: radial cell size, also the wall arc length
   double dt_s = 1e-3;              ///< numerics.dt_s: (initial) time step

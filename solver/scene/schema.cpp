@@ -210,6 +210,11 @@ std::vector<KeyInfo> build_keys() {
                        "steady mode: segregated (Picard step, KINSOL on its map) or coupled (Newton on "
                        "the solids-phase residual, no gas phase; needs the algebraic Theta; falls back "
                        "to segregated where it fails)"));
+  k.push_back(int_key("numerics.coupled_jacobian_reuse", DRUMCAL_MEMBER(numerics.coupled_jacobian_reuse),
+                      Range{1.0, false, 1000.0, false},
+                      "coupled step: linear solves one Jacobian and its factorisation may serve across "
+                      "Newton iterations and steps (modified Newton; 1 = a fresh Jacobian every iteration); "
+                      "refreshed early when a step cuts the residual by less than half"));
   k.push_back(enum_key("numerics.initial_bed", DRUMCAL_MEMBER(numerics.initial_bed),
                        initial_beds(),
                        "initial flat bed: uniform at particles.alpha_init (the study) or in "

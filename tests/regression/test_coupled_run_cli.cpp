@@ -50,6 +50,9 @@ TEST(CoupledRunCli, ColdRunIsSteadyAndAWarmStartTakesNewtonOnly) {
   EXPECT_EQ(cs["gas_phase"], "left out by the coupled step");
   EXPECT_NE(c["mode_reason"].get<std::string>().find("gas phase left out by the coupled step"), std::string::npos);
   EXPECT_EQ(c["steps"], cs["newton_iterations"]);
+  // numerics.coupled_jacobian_reuse (default 10): one Jacobian serves several linear solves.
+  EXPECT_GT(cs["jacobian_evaluations"].get<long>(), 0);
+  EXPECT_LT(cs["jacobian_evaluations"].get<long>(), cs["newton_iterations"].get<long>());
   EXPECT_TRUE(fs::exists(cold / "state.json"));
 
   const auto rw = run_cli(kCoupled + " --set wall.friction_angle_deg=31.5 --from " + cold.string() + " --out " +

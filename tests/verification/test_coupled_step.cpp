@@ -485,3 +485,99 @@ TEST(CoupledStep, EmptyCellsTakeTheDiluteConditionAndTheJacobianIsRegular) {
   EXPECT_EQ(lu.solve(-F).size(), F.size());
 }
 
+
+TEST(CoupledStep, SlopesOfTheSmoothSwitchesMatchCentralDifferences) {
+  // d alpha_+ / dx and dw / d alpha (the accumulation Jacobian's factors) against central
+  // differences of the functions themselves; their sharp limits H(x) and 0.
+  for (double eps : {1e-2, 1e-3}) {
+    for (double xv : {-0.05, -1e-3, 0.0, 2e-4, 0.3}) {
+      const double h = 1e-4 * eps;
+      const double fd = (smooth_alpha_floor(xv + h, eps) - smooth_alpha_floor(xv - h, eps)) / (2 * h);
+      EXPECT_NEAR(smooth_alpha_floor_slope(xv, eps), fd, 1e-7) << eps << " " << xv;
+    }
+  }
+  EXPECT_EQ(smooth_alpha_floor_slope(0.2, 0.0), 1.0);
+  EXPECT_EQ(smooth_alpha_floor_slope(-0.2, 0.0), 0.0);
+  for (double delta : {1e-3, 2.5e-4}) {
+    for (double a : {0.0, 9e-4, 1e-3, 1.2e-3, 0.5}) {
+      const double h = 1e-4 * delta;
+      const double fd = (dilute_weight(a + h, 1e-3, delta) - dilute_weight(a - h, 1e-3, delta)) / (2 * h);
+      EXPECT_NEAR(dilute_weight_slope(a, 1e-3, delta), fd, 1e-6 / delta) << delta << " " << a;
+    }
+  }
+  EXPECT_EQ(dilute_weight_slope(1e-3, 1e-3, 0.0), 0.0);
+}
+
+TEST(CoupledStep, AccumulationJacobianCarriesAllOfTheBackwardEulerStepsDependenceOnDt) {
+  // J(x; x_old, dt) = J_rest(x) + accumulation_jacobian(x, x_old) / dt: the coloured Jacobians at
+  // two step sizes differ by exactly (1 / dt1 - 1 / dt2) times it. The part-filled drum (flat bed,
+  // random velocities), so dilute, surface and packed cells and both momentum terms are covered.
+  Scene s = load_scene(std::string(DRUMCAL_SOURCE_ROOT) + "/experiments/study/case06.toml",
+                       {"models.granular_temperature.model=algebraic", "numerics.cell_size_m=0.01",
+                        "models.friction.blend_width=0.01", "numerics.regularisation.coupled_dilute_width=0.01"});
+  TwoFluidSolver bed(s);
+  bed.initialise_flat_bed();
+  const Discretisation d(s, bed.mesh());
+  Eigen::VectorXd x = perturbed(d, 0.0, 0.0, 0.05, 31), x_old = perturbed(d, 0.0, 0.0, 0.05, 32);
+  for (int c = 0; c < d.num_cells(); ++c) {
+    x[kVars * c] = bed.field().alpha_s[c] * (1.0 + 0.01 * std::sin(c));
+    x_old[kVars * c] = bed.field().alpha_s[c];
+  }
+  const Residual R(d, solids_volume(d.mesh(), x));
+  ColouredJacobian jac(R);
+  const double dt1 = 1e-3, dt2 = 4e-3;
+  const BackwardEulerTerms be1{x_old, dt1}, be2{x_old, dt2};
+  const Eigen::SparseMatrix<double> J1 = jac.evaluate(x, &be1), J2 = jac.evaluate(x, &be2);
+  const Eigen::SparseMatrix<double> G = R.accumulation_jacobian(x, x_old, J1);
+  const Eigen::SparseMatrix<double> D = J1 - J2 - (1.0 / dt1 - 1.0 / dt2) * G;
+  const Eigen::SparseMatrix<double> dJ = J1 - J2;
+  const double scale = dJ.coeffs().cwiseAbs().maxCoeff();
+  const double worst = D.coeffs().cwiseAbs().maxCoeff();
+  std::printf("[coupled accumulation] %d cells: max |J(dt1) - J(dt2) - (1/dt1 - 1/dt2) G| = %.2e of max |J(dt1) - J(dt2)|\n",
+              d.num_cells(), worst / scale);
+  EXPECT_GT(scale, 0.0);
+  EXPECT_LT(worst, 1e-6 * scale);
+}
+
+TEST(CoupledStep, ModifiedNewtonReachesNewtonsRootWithFewerJacobians) {
+  // NewtonOptions::jacobian_max_age > 1 with a JacobianCache across backward-Euler steps and the
+  // final steady solve: the same states as Newton's to the tolerance, and fewer fresh Jacobians.
+  const Scene s = spinning_scene();
+  const Discretisation d(s, DrumMesh::build(s.drum.radius(), 0.01), no_gravity());
+  const double wR = s.operation.omega() * s.drum.radius();
+  const Eigen::VectorXd x0 = perturbed(d, 0.3, 0.01, 0.05 * wR, 13);
+  const Residual R(d, solids_volume(d.mesh(), x0));
+  struct Run {
+    Eigen::VectorXd x;
+    int iterations = 0, jacobians = 0;
+  };
+  auto run = [&](int age) {
+    Run out{x0};
+    NewtonOptions opt;
+    opt.tol = 1e-12;
+    opt.max_iterations = 100;
+    opt.jacobian_max_age = age;
+    JacobianCache cache;
+    double dt = 1e-3;
+    for (int step = 0; step < 12; ++step, dt *= 2) {
+      BackwardEulerTerms be{out.x, dt};
+      const NewtonReport rep = newton_solve(R, out.x, opt, &be, &cache);
+      EXPECT_TRUE(rep.converged) << "age " << age << ", step " << step << ": " << rep.reason;
+      out.iterations += rep.iterations;
+      out.jacobians += rep.jacobian_evaluations;
+    }
+    const NewtonReport steady = newton_solve(R, out.x, opt, nullptr, &cache);
+    EXPECT_TRUE(steady.converged) << "age " << age << ": " << steady.reason;
+    out.iterations += steady.iterations;
+    out.jacobians += steady.jacobian_evaluations;
+    return out;
+  };
+  const Run newton = run(1), modified = run(10);
+  const double diff = (newton.x - modified.x).cwiseQuotient(R.unknown_scale()).lpNorm<Eigen::Infinity>();
+  std::printf("[coupled modified newton] Newton: %d solves, %d Jacobians; modified (age 10): %d solves, %d Jacobians; "
+              "max scaled state difference %.2e\n", newton.iterations, newton.jacobians, modified.iterations,
+              modified.jacobians, diff);
+  EXPECT_EQ(newton.jacobians, newton.iterations);
+  EXPECT_LT(modified.jacobians, newton.jacobians / 2);
+  EXPECT_LT(diff, 1e-9);
+}
