@@ -68,16 +68,17 @@ bool march_and_continue(const Scene& scene, const DrumMesh& mesh, Eigen::VectorX
     return false;
   }
   if (d0.wall_kind() == coupled::WallKind::NoSlip) return true;  // s does not enter F
-  coupled::JacobianCache cache;  // one Jacobian may serve several values of s
+  // The continuation takes Newton (a fresh Jacobian at every iteration): with the modified Newton
+  // of the march it stalled at s = 0.85 on case 06 with coupled_dilute_alpha 3e-4, where Newton
+  // reaches s = 1, at the same cost on the default scene (docs/coupled-step.md).
   coupled::ContinuationOptions co;
   ProgressLine cont_line("drumcal coupled continuation", 1.0, "homotopy", 2.0);
   cont_line.set_enabled(progress);
   co.on_step = [&](double s, int steps) { cont_line.update(s, "wall homotopy, step " + std::to_string(steps)); };
   const coupled::ContinuationReport c = coupled::continue_in_parameter(
       [&](double s, Eigen::VectorXd& xs) {
-        const coupled::NewtonReport n = coupled_steady_newton(scene, mesh, volume, s, xs, &cache);
+        const coupled::NewtonReport n = coupled_steady_newton(scene, mesh, volume, s, xs, 1);
         rep.jacobian_evaluations += n.jacobian_evaluations;
-        if (!n.converged) cache.clear();
         return n;
       },
       x, co);
@@ -97,15 +98,15 @@ bool march_and_continue(const Scene& scene, const DrumMesh& mesh, Eigen::VectorX
 }  // namespace
 
 coupled::NewtonReport coupled_steady_newton(const Scene& scene, const DrumMesh& mesh, double volume,
-                                            double wall_homotopy, Eigen::VectorXd& x, coupled::JacobianCache* cache) {
+                                            double wall_homotopy, Eigen::VectorXd& x, int jacobian_max_age) {
   coupled::DiscretisationOptions o;
   o.wall_homotopy = wall_homotopy;
   const coupled::Discretisation d(scene, mesh, o);
   coupled::NewtonOptions n;
   n.tol = kCoupledSteadyTol;
-  n.jacobian_max_age = scene.numerics.coupled_jacobian_reuse;
+  n.jacobian_max_age = jacobian_max_age > 0 ? jacobian_max_age : scene.numerics.coupled_jacobian_reuse;
   n.max_iterations = n.jacobian_max_age > 1 ? 30 : 15;  // modified Newton converges linearly
-  return coupled::newton_solve(coupled::Residual(d, volume), x, n, nullptr, cache);
+  return coupled::newton_solve(coupled::Residual(d, volume), x, n);
 }
 
 Eigen::VectorXd coupled_cold_start(const Scene& scene, const coupled::Discretisation& d) {

@@ -33,10 +33,10 @@ CoupledSteadyOutcome solve_coupled_steady(const Scene& scene, const FlowField* i
 
 /// Steady Newton on F(x; s), s the wall homotopy (coupled::DiscretisationOptions::wall_homotopy),
 /// from x in place, with the route's settings: tolerance kCoupledSteadyTol, 15 iterations (30
-/// with a reused Jacobian, numerics.coupled_jacobian_reuse > 1); cache: the Jacobian of an earlier solve on the same mesh.
+/// with a reused Jacobian); jacobian_max_age: NewtonOptions::jacobian_max_age, 0 = the scene's
+/// numerics.coupled_jacobian_reuse.
 coupled::NewtonReport coupled_steady_newton(const Scene& scene, const DrumMesh& mesh, double volume,
-                                            double wall_homotopy, Eigen::VectorXd& x,
-                                            coupled::JacobianCache* cache = nullptr);
+                                            double wall_homotopy, Eigen::VectorXd& x, int jacobian_max_age = 0);
 
 /// The cold start: the scene's initial bed (numerics.initial_bed) turning rigidly with the drum,
 /// as coupled unknowns (alpha_s, u_s per cell) on d's mesh.

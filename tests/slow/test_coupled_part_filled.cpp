@@ -165,7 +165,7 @@ const ContinuedCase& case06_by_continuation() {
     if (!c.march.converged) return c;
     c.x_no_slip = c.x;
     auto solve = [&](double s, Eigen::VectorXd& xs) {
-      const NewtonReport rep = coupled_steady_newton(c.scene, c.mesh, c.volume, s, xs);
+      const NewtonReport rep = coupled_steady_newton(c.scene, c.mesh, c.volume, s, xs, 1);  // Newton, as the route's continuation
       std::printf("[coupled continuation] s = %.5f: %s in %d iterations, residual %.2e, angle %.2f deg\n", s,
                   rep.converged ? "converged" : "failed", rep.iterations, rep.residual_history.back(),
                   rep.converged ? angle_of(c.scene, c.mesh, xs) : NAN);
@@ -317,7 +317,7 @@ TEST(CoupledPartFilled, DISABLED_GridSequencingCarriesCaseSixToFinerGrids) {
     std::fflush(stdout);
     ASSERT_TRUE(n.converged) << n.reason;
     const Eigen::VectorXd x_ns = xn;
-    auto solve = [&](double s, Eigen::VectorXd& xs) { return coupled_steady_newton(scene, fine, volume, s, xs); };
+    auto solve = [&](double s, Eigen::VectorXd& xs) { return coupled_steady_newton(scene, fine, volume, s, xs, 1); };
     const ContinuationReport cr = continue_in_parameter(solve, xn, ContinuationOptions{});
     const double t_all = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::printf("[coupled grid sequencing] h = %.5f m: case 06 wall %s, %zu steps (%d failed), %d Newton iterations, "
@@ -347,7 +347,7 @@ TEST(CoupledPartFilled, DISABLED_CaseSixAtFortyTwoAndSixtyFiveRpmByContinuationI
       Scene sc = to;
       sc.operation.rpm = from.operation.rpm + s * (to.operation.rpm - from.operation.rpm);
       sc.models.friction.k_lo = from.models.friction.k_lo + s * (to.models.friction.k_lo - from.models.friction.k_lo);
-      return coupled_steady_newton(sc, c.mesh, c.volume, 1.0, xs);
+      return coupled_steady_newton(sc, c.mesh, c.volume, 1.0, xs, 1);
     };
     const auto t0 = std::chrono::steady_clock::now();
     const ContinuationReport cr = continue_in_parameter(solve, x, ContinuationOptions{});
