@@ -366,7 +366,7 @@ TEST(CoupledPartFilled, SmallestSingularValueAlongTheWallContinuationAtFortyTwoR
   // Where the wall continuation at 42 rpm stalls (s = 0.787, docs/coupled-step.md finding 18):
   // the smallest singular value of the scaled steady Jacobian (rows by row_scale, columns by
   // unknown_scale) at every accepted s. It falls towards 0 at a fold; it stays away from 0 at a
-  // kink of the residual.
+  // kink of the residual. Then where the fold's mode lives (its singular vector by cell and region).
   const Scene scene = part_filled_scene({"operation.rpm=42"});
   const DrumMesh mesh = DrumMesh::build(scene.drum.radius(), scene.numerics.cell_size_m);
   DiscretisationOptions o0;
@@ -374,11 +374,13 @@ TEST(CoupledPartFilled, SmallestSingularValueAlongTheWallContinuationAtFortyTwoR
   const Discretisation d0(scene, mesh, o0);
   Eigen::VectorXd x = lithostatic_start(scene, d0);
   const double volume = solids_volume(mesh, x);
-  const MarchReport m = march_to_steady(Residual(d0, volume), x, MarchOptions{});
+  MarchOptions mo;
+  mo.jacobian_max_age = 10;
+  const MarchReport m = march_to_steady(Residual(d0, volume), x, mo);
   ASSERT_TRUE(m.converged) << m.reason;
   std::vector<std::pair<double, double>> sigma;
   auto solve = [&](double s, Eigen::VectorXd& xs) {
-    const NewtonReport rep = coupled_steady_newton(scene, mesh, volume, s, xs);
+    const NewtonReport rep = coupled_steady_newton(scene, mesh, volume, s, xs, 1);
     if (rep.converged) {
       DiscretisationOptions o;
       o.wall_homotopy = s;
@@ -400,6 +402,44 @@ TEST(CoupledPartFilled, SmallestSingularValueAlongTheWallContinuationAtFortyTwoR
   std::printf("[coupled fold check] %s\n", c.converged ? "reached s = 1" : c.reason.c_str());
   ASSERT_GE(sigma.size(), 2u);
   EXPECT_GT(sigma.back().second, 0.0);
+  // Where the fold's mode lives: the right singular vector of the smallest singular value at the
+  // last converged s (x holds that state), in scaled unknowns, summed per cell and per region.
+  DiscretisationOptions o;
+  o.wall_homotopy = c.s.back();
+  const Discretisation d(scene, mesh, o);
+  const Residual R(d, volume);
+  ColouredJacobian J(R);
+  const Eigen::VectorXd rs = R.row_scale(), us = R.unknown_scale();
+  const Eigen::MatrixXd A = rs.cwiseInverse().asDiagonal() * Eigen::MatrixXd(J.evaluate(x)) * us.asDiagonal();
+  const Eigen::BDCSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeThinV);
+  const Eigen::VectorXd v = svd.matrixV().col(A.cols() - 1);
+  const int n = mesh.num_cells();
+  std::vector<std::pair<double, int>> by_cell;
+  double in_alpha = 0, wall_ring = 0, bed = 0, surface = 0, freeboard = 0;
+  for (int cell = 0; cell < n; ++cell) {
+    const double e = v.segment(kVars * cell, kVars).squaredNorm(), a = x[kVars * cell];
+    by_cell.emplace_back(e, cell);
+    in_alpha += v[kVars * cell] * v[kVars * cell];
+    if (cell > 0 && (cell - 1) / mesh.n_theta() == mesh.n_r() - 1) wall_ring += e;
+    (a > 0.5 ? bed : a > 0.05 ? surface : freeboard) += e;
+  }
+  std::sort(by_cell.rbegin(), by_cell.rend());
+  std::printf("[coupled fold mode] s = %.5f, sigma_min %.3e: |v|^2 in alpha_s %.3f, velocities %.3f; in the wall ring "
+              "%.3f; in cells with alpha_s > 0.5 %.3f, 0.05-0.5 %.3f, < 0.05 %.3f\n", c.s.back(),
+              svd.singularValues().tail(1)(0), in_alpha, 1 - in_alpha, wall_ring, bed, surface, freeboard);
+  double top = 0;
+  for (int k = 0; k < 8; ++k) {
+    const int cell = by_cell[k].second;
+    const Eigen::Vector2d xc = mesh.centroid(cell);
+    top += by_cell[k].first;
+    std::printf("[coupled fold mode]   cell %d at r = %.1f mm, theta = %.0f deg: |v|^2 %.3f, alpha_s %.3f, u = (%.3f, "
+                "%.3f) m/s, v = (%.2f, %.2f, %.2f)\n", cell, 1e3 * xc.norm(), std::atan2(xc.y(), xc.x()) * 180 / M_PI,
+                by_cell[k].first, x[kVars * cell], x[kVars * cell + 1], x[kVars * cell + 2], v[kVars * cell],
+                v[kVars * cell + 1], v[kVars * cell + 2]);
+  }
+  std::printf("[coupled fold mode] the 8 largest cells hold %.3f of |v|^2\n", top);
+  // Finding 21 (docs/coupled-step.md): the mode lives in the nearly empty cells, not in the bed.
+  EXPECT_LT(bed, 0.1);
 }
 
 TEST(CoupledPartFilled, ArclengthContinuationFollowsTheWallBranchPastItsFoldAtFortyTwoRpm) {
