@@ -59,8 +59,7 @@ struct NewtonReport {
 /// last factorised and its LU. One cache belongs to one sequence of solves on one mesh.
 class JacobianCache {
  public:
-  int age() const { return age_; }
-  bool valid() const { return valid_; }
+  /// Forget the Jacobian (after a failed solve, whose last Jacobian may be far from the next start).
   void clear() { valid_ = false; }
 
  private:
