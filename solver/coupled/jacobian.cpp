@@ -40,7 +40,6 @@ ColouredJacobian::ColouredJacobian(const Residual& residual) : R_(residual) {
 }
 
 const Eigen::SparseMatrix<double>& ColouredJacobian::evaluate(const Eigen::VectorXd& x, const BackwardEulerTerms* be) {
-  const DrumMesh& m = R_.discretisation().mesh();
   const Eigen::VectorXd scale = R_.unknown_scale();
   Eigen::VectorXd xp = x, xm = x, Fp, Fm, h = Eigen::VectorXd::Zero(x.size());
   for (const std::vector<int>& cols : colour_columns_) {
@@ -54,16 +53,15 @@ const Eigen::SparseMatrix<double>& ColouredJacobian::evaluate(const Eigen::Vecto
     evaluations_ += 2;
     for (int j : cols) {
       const int cell = j / kVars;
-      const bool alpha_col = j % kVars == 0;
       for (Eigen::SparseMatrix<double>::InnerIterator it(J_, j); it; ++it) {
         const int i = static_cast<int>(it.row());
-        if (i == 0 && R_.is_volume_row(0, be)) it.valueRef() = alpha_col ? m.area(cell) : 0.0;
-        else if (i == 0 && !in_stencil_of_0_[cell]) it.valueRef() = 0.0;
+        if (i == 0 && !in_stencil_of_0_[cell]) it.valueRef() = 0.0;  // only the volume row's column
         else it.valueRef() = (Fp[i] - Fm[i]) / (2 * h[j]);
       }
       xp[j] = xm[j] = x[j];
     }
   }
+  if (R_.is_volume_row(0, be)) R_.set_volume_row(J_);  // linear: set exactly
   return J_;
 }
 

@@ -30,7 +30,7 @@ struct NewtonOptions {
   /// linear solves (1 = Newton, a fresh Jacobian at every iteration). A reused Jacobian is
   /// refreshed early after a step that cut the residual by less than jacobian_refresh_ratio, and a
   /// failed line search on a reused Jacobian retries with a fresh one. With a JacobianCache the
-  /// age runs across solves (the steps of a march or a continuation). Pseudo-transient
+  /// age runs across solves (the steps of a march and its final steady solve). Pseudo-transient
   /// continuation iterations always take a fresh Jacobian.
   int jacobian_max_age = 1;
   double jacobian_refresh_ratio = 0.5;
