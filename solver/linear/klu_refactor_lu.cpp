@@ -74,4 +74,19 @@ Eigen::VectorXd KluRefactorLU::solve(const Eigen::VectorXd& b) {
   return {};
 }
 
+Eigen::VectorXd KluRefactorLU::solve_transposed(const Eigen::VectorXd& b) {
+  if (!klu_->numeric || !M_) return {};
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    Eigen::VectorXd x = b;
+    klu_tsolve(klu_->symbolic, klu_->numeric, n_, 1, x.data(), &klu_->common);
+    const double bmax = b.cwiseAbs().maxCoeff();
+    const double r = (b - M_->transpose() * x).cwiseAbs().maxCoeff();
+    if (std::isfinite(r) && r <= residual_tol_ * std::max(bmax, 1e-300)) return x;
+    if (fresh_) return x;
+    ++residual_redo_;
+    if (!full_factorize()) return {};
+  }
+  return {};
+}
+
 }  // namespace drumcal

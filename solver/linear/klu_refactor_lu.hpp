@@ -42,6 +42,9 @@ class KluRefactorLU {
   /// Solves M x = b for the M of the last factorize(); checks the residual (see the file comment).
   /// Returns an empty vector if M is singular.
   Eigen::VectorXd solve(const Eigen::VectorXd& b);
+  /// Solves M^T x = b with the same factorisation (klu_tsolve), with the same residual check:
+  /// the adjoint of a linearised problem (coupled/sensitivity.hpp).
+  Eigen::VectorXd solve_transposed(const Eigen::VectorXd& b);
 
   long full_factorisations() const { return full_; }
   long refactorisations() const { return refactor_; }

@@ -1,0 +1,232 @@
+#include "core/coupled_sensitivity.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <limits>
+#include <optional>
+
+#include "common/input_error.hpp"
+#include "common/number_format.hpp"
+#include "coupled/sensitivity.hpp"
+#include "diagnostics/bed_diagnostics.hpp"
+
+namespace drumcal {
+
+namespace {
+
+using coupled::kVars;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+double now_s() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+/// The outputs the derivatives are taken of, at one state.
+struct Measured {
+  double angle = kNaN, active_layer = kNaN;
+  std::vector<double> profile;  ///< u_t of every profile sample, NaN where not valid
+};
+
+class Measurer {
+ public:
+  Measurer(const DrumMesh& mesh, const Scene& scene) : mesh_(mesh), scene_(scene) {
+    opt_.extra_levels.clear();  // only the scene's iso-level is an output
+  }
+  Measured operator()(const Eigen::VectorXd& x, std::vector<ProfilePoint>* samples = nullptr) {
+    const double t0 = now_s();
+    const int n = mesh_.num_cells();
+    Eigen::VectorXd a(n), ux(n), uy(n);
+    for (int c = 0; c < n; ++c) {
+      a[c] = x[kVars * c];
+      ux[c] = x[kVars * c + 1];
+      uy[c] = x[kVars * c + 2];
+    }
+    const double omega = scene_.operation.omega();
+    const auto& spec = scene_.diagnostics;
+    Measured m;
+    const SurfaceFit s = angle_of_repose(mesh_, a, omega, spec.iso_level, spec, opt_);
+    if (s.ok) m.angle = s.angle_deg;
+    const ActiveLayer al = active_layer(mesh_, a, ux, uy, omega, spec, opt_);
+    if (al.ok) m.active_layer = al.thickness_m;
+    const std::vector<ProfilePoint> p = velocity_profile(mesh_, a, ux, uy, omega, spec, opt_);
+    for (const ProfilePoint& q : p) m.profile.push_back(q.valid ? q.u_t : kNaN);
+    if (samples) *samples = p;
+    seconds += now_s() - t0;
+    return m;
+  }
+  double seconds = 0;
+
+ private:
+  const DrumMesh& mesh_;
+  const Scene& scene_;
+  DiagnosticsOptions opt_;
+};
+
+/// Directional derivative of one output from its values at x - e v, x, x + e v (small step) and,
+/// when asked, x -/+ E v (the kink step). Returns the derivative per unit of the direction's
+/// parameter and sets *kink (with a note) where the one-sided differences disagree.
+struct OneOutput {
+  double gm, g0, gp;
+};
+/// Whether the small-step differences show a smooth output: defined on both sides, one-sided
+/// differences within kKinkTolerance, or a second difference at the rounding floor.
+bool smooth(const OneOutput& s, double e) {
+  if (!(std::isfinite(s.gm) && std::isfinite(s.g0) && std::isfinite(s.gp))) return false;
+  const double dp = (s.gp - s.g0) / e, dm = (s.g0 - s.gm) / e;
+  const double second = std::abs(s.gp - 2 * s.g0 + s.gm);
+  return !(std::abs(dp - dm) > kKinkTolerance * std::max(std::abs(dp), std::abs(dm)) &&
+           second > 1e-12 * (1.0 + std::abs(s.g0)));
+}
+
+double directional(const OneOutput& s, double e, const std::optional<OneOutput>& big, double E, bool* kink,
+                   std::string* note) {
+  if (smooth(s, e)) return (s.gp - s.gm) / (2 * e);
+  *kink = true;
+  if (std::isfinite(s.gm) && std::isfinite(s.g0) && std::isfinite(s.gp))
+    *note = "one-sided differences " + format_significant((s.g0 - s.gm) / e, 4) + " and " +
+            format_significant((s.gp - s.g0) / e, 4);
+  else
+    *note = "the output is not defined on both sides of the state";
+  if (big && std::isfinite(big->gm) && std::isfinite(big->gp)) {
+    *note += "; local difference over a scaled state step of " + format_significant(kKinkStateStep, 2);
+    return (big->gp - big->gm) / (2 * E);
+  }
+  *note += "; no local difference either";
+  return kNaN;
+}
+
+}  // namespace
+
+// Over 60 lines: the steps share the state, the factorisation and the measured outputs.
+CoupledSensitivities coupled_sensitivities(const Scene& scene, const FlowField& steady,
+                                           const std::vector<std::string>& keys) {
+  const double t_start = now_s();
+  CoupledSensitivities out;
+  out.keys = keys;
+  const size_t np = keys.size();
+  out.angle.name = "angle_of_repose_deg";
+  out.active_layer.name = "active_layer_thickness_m";
+  out.angle.d.assign(np, kNaN);
+  out.active_layer.d.assign(np, kNaN);
+  auto finish = [&](std::string reason) {
+    out.reason = std::move(reason);
+    out.ok = out.reason.empty();
+    out.wall_time_s = now_s() - t_start;
+    return out;
+  };
+  try {
+    const DrumMesh mesh = DrumMesh::build(scene.drum.radius(), scene.numerics.cell_size_m);
+    const int n = mesh.num_cells();
+    if (steady.size() != n)
+      return finish("the steady state has " + std::to_string(steady.size()) + " cells, the scene's grid " +
+                    std::to_string(n));
+    Eigen::VectorXd x(kVars * n);
+    for (int c = 0; c < n; ++c) {
+      x[kVars * c] = steady.alpha_s[c];
+      x[kVars * c + 1] = steady.us_x[c];
+      x[kVars * c + 2] = steady.us_y[c];
+    }
+    const double volume = coupled::solids_volume(mesh, x);
+    const coupled::Discretisation d(scene, mesh);
+    const coupled::Residual R(d, volume);
+
+    // dF/dp, one key at a time; keys that do not enter F get no column.
+    double t0 = now_s();
+    std::vector<int> col_of(np, -1);
+    std::vector<Eigen::VectorXd> cols;
+    for (size_t j = 0; j < np; ++j) {
+      const coupled::ParameterDerivative pd = coupled::residual_parameter_derivative(scene, mesh, volume, x, keys[j]);
+      out.key_step.push_back(pd.step);
+      if (pd.status != "ok") {
+        out.key_status.push_back(pd.status == "not in F" ? "not in the coupled residual: no derivative"
+                                                         : pd.status + ": no derivative");
+        continue;
+      }
+      out.key_status.push_back(pd.one_sided ? "one-sided (at the range's end)" : "ok");
+      col_of[j] = static_cast<int>(cols.size());
+      cols.push_back(pd.dF_dp);
+    }
+    Eigen::MatrixXd dFdp(kVars * n, static_cast<Eigen::Index>(cols.size()));
+    for (size_t k = 0; k < cols.size(); ++k) dFdp.col(static_cast<Eigen::Index>(k)) = cols[k];
+    out.dF_dp_s = now_s() - t0;
+
+    coupled::SteadyLinearisation lin;
+    const bool factorised = lin.factorise(R, x);
+    out.jacobian_s = lin.jacobian_s;
+    out.factorisation_s = lin.factorisation_s;
+    if (!factorised) return finish(lin.reason);
+    const Eigen::MatrixXd S = lin.forward(dFdp);
+    out.solve_s = lin.solve_s;
+    if (S.size() == 0 && dFdp.cols() > 0) return finish(lin.reason);
+    out.dx_dp = Eigen::MatrixXd::Constant(kVars * n, static_cast<Eigen::Index>(np), kNaN);
+    for (size_t j = 0; j < np; ++j)
+      if (col_of[j] >= 0) out.dx_dp.col(static_cast<Eigen::Index>(j)) = S.col(col_of[j]);
+
+    // Outputs: directional differences of the diagnostics along each dx/dp.
+    Measurer measure(mesh, scene);
+    std::vector<ProfilePoint> samples;
+    const Measured m0 = measure(x, &samples);
+    if (!std::isfinite(m0.angle)) return finish("the steady state has no angle of repose to differentiate");
+    std::vector<size_t> valid;
+    for (size_t i = 0; i < samples.size(); ++i)
+      if (samples[i].valid) {
+        valid.push_back(i);
+        out.profile_r_over_R.push_back(samples[i].r_over_R);
+        OutputDerivative od;
+        od.name = "profile_u_t[r/R=" + format_significant(samples[i].r_over_R, 4) + "]";
+        od.d.assign(np, kNaN);
+        out.profile.push_back(od);
+      }
+    const Eigen::VectorXd scale = R.unknown_scale();
+    for (size_t j = 0; j < np; ++j) {
+      if (col_of[j] < 0) continue;
+      const Eigen::VectorXd v = S.col(col_of[j]);
+      const double vmax = v.cwiseQuotient(scale).lpNorm<Eigen::Infinity>();
+      if (!(vmax > 0)) {  // the state does not move: every output's derivative is zero
+        out.angle.d[j] = 0;
+        if (std::isfinite(m0.active_layer)) out.active_layer.d[j] = 0;
+        for (auto& p : out.profile) p.d[j] = 0;
+        continue;
+      }
+      const double e = kStateStep / vmax, E = kKinkStateStep / vmax;
+      const Measured mp = measure(x + e * v), mm = measure(x - e * v);
+      std::optional<Measured> bp, bm;  // the kink step, measured when an output needs it
+      auto one = [&](OutputDerivative& od, auto get) {
+        const OneOutput s{get(mm), get(m0), get(mp)};
+        bool kink = false;
+        std::string note;
+        std::optional<OneOutput> big;
+        if (!smooth(s, e)) {  // the kink step is measured only where an output needs it
+          if (!bp) {
+            bp = measure(x + E * v);
+            bm = measure(x - E * v);
+          }
+          big = OneOutput{get(*bm), s.g0, get(*bp)};
+        }
+        od.d[j] = directional(s, e, big, E, &kink, &note);
+        if (kink) {
+          if (!od.kink) ++out.kinks;
+          od.kink = true;
+          od.note += (od.note.empty() ? "" : "; ") + keys[j] + ": " + note;
+        }
+      };
+      one(out.angle, [](const Measured& m) { return m.angle; });
+      if (std::isfinite(m0.active_layer)) one(out.active_layer, [](const Measured& m) { return m.active_layer; });
+      for (size_t k = 0; k < valid.size(); ++k) {
+        const size_t i = valid[k];
+        one(out.profile[k], [i](const Measured& m) { return i < m.profile.size() ? m.profile[i] : kNaN; });
+      }
+    }
+    if (!std::isfinite(m0.active_layer)) out.active_layer.note = "no active layer at the state";
+    out.diagnostics_s = measure.seconds;
+  } catch (const InputError&) {
+    throw;
+  } catch (const std::exception& e) {
+    return finish(std::string("the sensitivity computation threw: ") + e.what());
+  }
+  return finish("");
+}
+
+}  // namespace drumcal
