@@ -418,15 +418,30 @@ std::string join(const std::vector<std::string>& v) {
   return s;
 }
 
+/// A TOML basic string: the quotation mark, the backslash and every control character other than
+/// tab (U+0000-U+001F, U+007F, which TOML 1.0 does not allow raw in a basic string) escaped. Bytes
+/// of 0x80 and above (UTF-8) pass unchanged. Written by hand because this file stays free of the
+/// TOML library (scene_toml.cpp holds it).
 std::string toml_quote(const std::string& s) {
   std::string out = "\"";
-  for (char c : s) {
+  for (char ch : s) {
+    const unsigned char c = static_cast<unsigned char>(ch);
     switch (c) {
       case '"': out += "\\\""; break;
       case '\\': out += "\\\\"; break;
       case '\n': out += "\\n"; break;
       case '\t': out += "\\t"; break;
-      default: out += c;
+      case '\r': out += "\\r"; break;
+      case '\b': out += "\\b"; break;
+      case '\f': out += "\\f"; break;
+      default:
+        if (c < 0x20 || c == 0x7f) {
+          char buf[8];
+          std::snprintf(buf, sizeof buf, "\\u%04X", c);
+          out += buf;
+        } else {
+          out += ch;
+        }
     }
   }
   return out + "\"";

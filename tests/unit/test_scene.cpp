@@ -281,6 +281,19 @@ TEST(Scene, SpeedDependentTableInterpolatesLinearlyOnlyWhenAsked) {
   EXPECT_FALSE(speed_table_value({20, 42}, {1, 2}, 42.5, true).has_value());
 }
 
+TEST(Scene, StringsWithControlCharactersPrintAsTomlThatReadsBack) {
+  // Found by the scene fuzzer (2026-12-22): a title holding a carriage return ("\r" in the file)
+  // printed raw, and TOML rejects a raw control character in a basic string. Every control
+  // character but tab is now escaped (\r, \b, \f, \uXXXX), so the printed scene reads back.
+  const Scene s = parse_scene_string(
+      "title = \"a\\rb\\u0001c\\u007fd\\be\\ff\\tg\\\"h\\\\i\\nj \u00e9\"\n", "ctl.toml");
+  EXPECT_EQ(s.title, std::string("a\rb\x01") + "c\x7f" + "d\be\ff\tg\"h\\i\nj \u00e9");
+  const std::string text = scene_to_toml(s);
+  EXPECT_NE(text.find("title = \"a\\rb\\u0001c\\u007Fd\\be\\ff\\tg\\\"h\\\\i\\nj \u00e9\""), std::string::npos) << text;
+  const Scene back = parse_scene_string(text, "back.toml");
+  EXPECT_EQ(back.title, s.title);
+}
+
 /// A fit of the drum_surrogate analytic model (its parameters are scene keys) with k_lo per speed
 /// and phi, delta shared; its fitted.toml on the study's case 06 scene must carry exactly the
 /// fitted values: shared ones as keys, k_lo as a [speed_dependent] entry at the fit's speeds.
