@@ -79,6 +79,7 @@ struct FitCli {
   std::string spec;
   std::string out;
   std::string optimizer;
+  std::string derivatives;
   std::vector<std::string> sets;
   bool compare = false;
   std::string optimizers = "ceres_lm,ceres_dogleg,bobyqa,cobyla,sbplx,crs2_lm";
@@ -262,6 +263,7 @@ void run(const FitCli& cli, std::unique_ptr<StagedFolder>& stage) {
   if (cli.threads > 0) spec.threads = cli.threads;
   if (cli.max_evaluations > 0) spec.optimizer.max_evaluations = cli.max_evaluations;
   if (cli.max_wall_time_s > 0) spec.optimizer.max_wall_time_s = cli.max_wall_time_s;
+  if (!cli.derivatives.empty()) spec.optimizer.derivatives = cli.derivatives;
   if (!cli.optimizer.empty()) {
     try {
       spec.optimizer.name = inv::canonical_optimizer_name(cli.optimizer);
@@ -392,7 +394,11 @@ void register_fit(CLI::App& app) {
   cmd->add_option("--out", cli->out, "output folder (default out/fit/<FITSPEC stem>)");
   cmd->add_option("--optimizer", cli->optimizer,
                   "override [optimizer].name: ceres_lm, ceres_dogleg, bobyqa, cobyla, sbplx, "
-                  "direct_l, crs2_lm, isres, mlsl_lds");
+                  "direct_l, crs2_lm, isres, mlsl_lds, slsqp, mma, lbfgs (gradient-based)");
+  cmd->add_option("--derivatives", cli->derivatives,
+                  "override [optimizer].derivatives: central (2n+1 points per Jacobian) or exact (the model's "
+                  "derivatives: a coupled steady state's sensitivities)")
+      ->check(CLI::IsMember({"central", "exact"}));
   cmd->add_option("--set", cli->sets,
                   "key=value override of the base scene (drum) or of an analytic test model's "
                   "fixed settings; repeatable")

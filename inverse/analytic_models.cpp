@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <functional>
+#include <limits>
 #include <stdexcept>
 
 #include "common/registry.hpp"
@@ -59,6 +60,21 @@ class RosenbrockModel final : public ForwardModel {
     r.angle_of_repose_deg = 10.0 * (y - x * x);
     r.profile = {{0.5, 1.0 - x}};
     r.active_layer_thickness_m = 0;
+    if (!c.derivative_keys.empty()) {  // exact: d/dx (-20 x, -1, 0), d/dy (10, 0, 0)
+      OutputDerivatives& d = r.derivatives;
+      d.ok = true;
+      d.method = "closed form";
+      d.keys = c.derivative_keys;
+      d.profile.assign(1, {});
+      for (const std::string& k : d.keys) {
+        const bool is_x = k == "rosenbrock.x", is_y = k == "rosenbrock.y";
+        const double nan = std::numeric_limits<double>::quiet_NaN();
+        d.key_status.push_back(is_x || is_y ? "ok" : "not a parameter of this model");
+        d.angle_of_repose_deg.push_back(is_x ? -20.0 * x : is_y ? 10.0 : nan);
+        d.active_layer_thickness_m.push_back(is_x || is_y ? 0.0 : nan);
+        d.profile[0].push_back(is_x ? -1.0 : is_y ? 0.0 : nan);
+      }
+    }
     r.wall_time_s = elapsed_since(t0);
     return r;
   }

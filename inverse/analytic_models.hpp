@@ -8,7 +8,8 @@
 ///  - "rosenbrock": parameters rosenbrock.x, rosenbrock.y. Outputs carry the two Rosenbrock
 ///    residuals: angle_of_repose_deg = 10 (y - x^2), one profile sample (r/R = 0.5,
 ///    u_t = 1 - x). Fitted against targets angle = 0 +- 1, u_t(0.5) = 0 +- 1, the misfit is
-///    0.5 [100 (y - x^2)^2 + (1 - x)^2] with its minimum 0 at (1, 1).
+///    0.5 [100 (y - x^2)^2 + (1 - x)^2] with its minimum 0 at (1, 1). It gives its outputs'
+///    exact derivatives when asked (Case::derivative_keys), for optimizer.derivatives = "exact".
 ///
 ///  - "drum_surrogate": a smooth stand-in with the drum's parameter keys
 ///    models.friction.k_lo [s], models.friction.k_hi [s], wall.specularity (phi) and

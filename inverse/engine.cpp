@@ -21,28 +21,56 @@ std::string fmt(double v, int prec = 6) { return format_significant(v, prec); }
 /// (*extrapolated set): a simulated bed surface slightly below the first target point then costs
 /// a finite, continuous misfit instead of a failed evaluation. Further out: NaN.
 constexpr double kProfileExtrapolation = 0.1;
-double interpolate(const std::vector<ProfileSample>& p, double r, bool* extrapolated) {
-  *extrapolated = false;
-  if (p.empty()) return std::numeric_limits<double>::quiet_NaN();
-  if (r < p.front().r_over_R - kProfileExtrapolation || r > p.back().r_over_R + kProfileExtrapolation)
-    return std::numeric_limits<double>::quiet_NaN();
+/// Where r falls on the sorted profile: sim = (1 - t) p[a] + t p[b] (b = a at an end); false
+/// when r is further than kProfileExtrapolation outside the simulated range.
+struct ProfileWeights {
+  size_t a = 0, b = 0;
+  double t = 0;
+  bool extrapolated = false;
+};
+bool profile_weights(const std::vector<ProfileSample>& p, double r, ProfileWeights* w) {
+  *w = ProfileWeights{};
+  if (p.empty()) return false;
+  if (r < p.front().r_over_R - kProfileExtrapolation || r > p.back().r_over_R + kProfileExtrapolation) return false;
   if (r < p.front().r_over_R - 1e-12) {
-    *extrapolated = true;
-    return p.front().u_t;
+    w->extrapolated = true;
+    return true;
   }
   if (r > p.back().r_over_R + 1e-12) {
-    *extrapolated = true;
-    return p.back().u_t;
+    w->extrapolated = true;
+    w->a = w->b = p.size() - 1;
+    return true;
   }
-  if (p.size() == 1) return p.front().u_t;
+  if (p.size() == 1) return true;
   auto it = std::lower_bound(p.begin(), p.end(), r,
                              [](const ProfileSample& s, double v) { return s.r_over_R < v; });
-  if (it == p.begin()) return it->u_t;
-  if (it == p.end()) return p.back().u_t;
-  const auto& b = *it;
-  const auto& a = *(it - 1);
-  const double t = (r - a.r_over_R) / (b.r_over_R - a.r_over_R);
-  return a.u_t + t * (b.u_t - a.u_t);
+  if (it == p.begin()) return true;
+  if (it == p.end()) {
+    w->a = w->b = p.size() - 1;
+    return true;
+  }
+  w->b = static_cast<size_t>(it - p.begin());
+  w->a = w->b - 1;
+  w->t = (r - p[w->a].r_over_R) / (p[w->b].r_over_R - p[w->a].r_over_R);
+  return true;
+}
+double interpolate(const std::vector<ProfileSample>& p, double r, bool* extrapolated) {
+  ProfileWeights w;
+  *extrapolated = false;
+  if (!profile_weights(p, r, &w)) return std::numeric_limits<double>::quiet_NaN();
+  *extrapolated = w.extrapolated;
+  return (1 - w.t) * p[w.a].u_t + w.t * p[w.b].u_t;
+}
+
+/// The profile sorted by r_over_R, with the original index of each sample.
+std::vector<ProfileSample> sorted_profile(const std::vector<ProfileSample>& p, std::vector<size_t>* order) {
+  std::vector<size_t> idx(p.size());
+  for (size_t i = 0; i < idx.size(); ++i) idx[i] = i;
+  std::stable_sort(idx.begin(), idx.end(), [&](size_t a, size_t b) { return p[a].r_over_R < p[b].r_over_R; });
+  std::vector<ProfileSample> out;
+  for (size_t i : idx) out.push_back(p[i]);
+  if (order) *order = idx;
+  return out;
 }
 
 }  // namespace
@@ -59,6 +87,7 @@ Engine::Engine(const ForwardModel& model, Fidelity fidelity, const Targets& targ
     : model_(model), fidelity_(std::move(fidelity)), space_(space),
       w_angle_(spec.weight_angle), w_profile_(spec.weight_profile),
       w_al_(spec.weight_active_layer), threads_(std::max(1, threads)), warm_starts_(spec.warm_starts),
+      exact_(spec.optimizer.derivatives == "exact"),
       start_(std::chrono::steady_clock::now()) {
   const std::string where = input_location(spec.file, 0, "targets.speeds");
   for (double rpm : space_.speeds()) speed_targets_.push_back(&targets.at(rpm, where));
@@ -123,6 +152,11 @@ long Engine::points() const {
   return static_cast<long>(history_.size());
 }
 
+std::string Engine::first_fallback_reason() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return first_fallback_reason_;
+}
+
 long Engine::failed_points() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return failed_;
@@ -175,9 +209,7 @@ void Engine::residuals_for(PointEvaluation& pe) const {
   for (size_t s = 0; s < pe.cases.size(); ++s) {
     auto& c = pe.cases[s];
     const CaseResult& r = *c.result;
-    std::vector<ProfileSample> prof = r.profile;
-    std::sort(prof.begin(), prof.end(),
-              [](const ProfileSample& a, const ProfileSample& b) { return a.r_over_R < b.r_over_R; });
+    const std::vector<ProfileSample> prof = sorted_profile(r.profile, nullptr);
     for (; k < info_.size() && info_[k].rpm == r.rpm; ++k) {
       const auto& ri = info_[k];
       double sim = 0;
@@ -253,6 +285,8 @@ std::vector<Engine::EvalPtr> Engine::evaluate(const std::vector<std::vector<doub
         Case c;
         c.rpm = rpm;
         c.parameters = key.second;
+        if (exact_)
+          for (const auto& kv : c.parameters) c.derivative_keys.push_back(kv.first);
         if (warm_starts_)
           if (auto ws = find_warm_start_locked(s, e->sub)) c.warm_start = ws->state;
         p.warm.push_back(c.warm_start != nullptr);
@@ -373,8 +407,87 @@ Engine::EvalPtr Engine::evaluate(const std::vector<double>& u, const std::string
   return evaluate(std::vector<std::vector<double>>{u}, stage, threads).front();
 }
 
+bool Engine::exact_jacobian(const PointEvaluation& pe, Eigen::MatrixXd* J, std::string* why) const {
+  const size_t n = space_.size();
+  *J = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(info_.size()), static_cast<Eigen::Index>(n));
+  size_t k = 0;
+  for (size_t s = 0; s < pe.cases.size(); ++s) {
+    const CaseResult& r = *pe.cases[s].result;
+    const OutputDerivatives& d = r.derivatives;
+    if (!d.ok) {
+      *why = fmt(r.rpm) + " rpm: " + (d.reason.empty() ? "the model gave no derivatives" : d.reason);
+      return false;
+    }
+    // Column of each unknown of this speed in the case's derivatives.
+    std::vector<std::pair<size_t, size_t>> cols;  // (unknown j, key index in d.keys)
+    for (size_t j : space_.indices_for_speed(s)) {
+      const auto it = std::find(d.keys.begin(), d.keys.end(), space_[j].key);
+      if (it == d.keys.end()) {
+        *why = fmt(r.rpm) + " rpm: no derivative for " + space_[j].key;
+        return false;
+      }
+      cols.emplace_back(j, static_cast<size_t>(it - d.keys.begin()));
+    }
+    std::vector<size_t> order;
+    const std::vector<ProfileSample> prof = sorted_profile(r.profile, &order);
+    for (; k < info_.size() && info_[k].rpm == r.rpm; ++k) {
+      const ResidualInfo& ri = info_[k];
+      for (const auto& [j, q] : cols) {
+        double dsim = 0;
+        if (ri.kind == "angle") {
+          dsim = d.angle_of_repose_deg[q];
+        } else if (ri.kind == "active_layer") {
+          dsim = d.active_layer_thickness_m[q];
+        } else {
+          ProfileWeights w;
+          if (!profile_weights(prof, ri.r_over_R, &w)) {
+            *why = fmt(r.rpm) + " rpm: no simulated profile at r/R = " + fmt(ri.r_over_R, 4);
+            return false;
+          }
+          dsim = (1 - w.t) * d.profile[order[w.a]][q] + w.t * d.profile[order[w.b]][q];
+        }
+        if (!std::isfinite(dsim)) {
+          *why = fmt(r.rpm) + " rpm: d " + ri.name + " / d " + space_[j].key + " is not available (" +
+                 (q < d.key_status.size() ? d.key_status[q] : std::string("no status")) + ")";
+          return false;
+        }
+        (*J)(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(j)) +=
+            ri.weight / ri.sigma * dsim * space_[j].dx_du(pe.u[j]);
+      }
+    }
+  }
+  return true;
+}
+
 Engine::Jacobian Engine::jacobian(const std::vector<double>& u, double h, const std::string& stage,
                                   int threads) {
+  if (!exact_) return central_jacobian(u, h, stage, threads);
+  const EvalPtr c = evaluate(u, stage, threads);
+  Jacobian jac;
+  if (!c->ok) {
+    jac.reason = "centre point failed: " + c->reason;
+    return jac;
+  }
+  std::string why;
+  if (exact_jacobian(*c, &jac.J, &why)) {
+    ++exact_jacobians_;
+    jac.ok = true;
+    jac.method = "exact";
+    jac.r = Eigen::Map<const Eigen::VectorXd>(c->residuals.data(), static_cast<Eigen::Index>(c->residuals.size()));
+    return jac;
+  }
+  ++fallback_jacobians_;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (first_fallback_reason_.empty()) first_fallback_reason_ = why;
+  }
+  jac = central_jacobian(u, h, stage + " (central: exact derivatives not available)", threads);
+  jac.fallback_reason = why;
+  return jac;
+}
+
+Engine::Jacobian Engine::central_jacobian(const std::vector<double>& u, double h, const std::string& stage,
+                                          int threads) {
   const size_t n = u.size();
   std::vector<std::vector<double>> pts;
   pts.push_back(u);
@@ -390,6 +503,7 @@ Engine::Jacobian Engine::jacobian(const std::vector<double>& u, double h, const 
   }
   const auto ev = evaluate(pts, stage, threads);
   Jacobian jac;
+  jac.method = "central differences";
   const auto& c = ev[0];
   if (!c->ok) {
     jac.reason = "centre point failed: " + c->reason;

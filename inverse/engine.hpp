@@ -87,12 +87,17 @@ class Engine {
                                 const std::string& stage, int threads = 0);
   EvalPtr evaluate(const std::vector<double>& u, const std::string& stage, int threads = 0);
 
-  /// Jacobian of the residuals with respect to the scaled parameters by central differences of
-  /// half-width h (one-sided at a bound, where the stencil would leave [0,1], or where one side
-  /// fails); the 2n+1 points are evaluated as one concurrent batch.
+  /// Jacobian of the residuals with respect to the scaled parameters. With the spec's
+  /// optimizer.derivatives = "exact": from the forward model's output derivatives at u (one
+  /// point, every case asked for them); where they are not available, and always with
+  /// "central": by central differences of half-width h (one-sided at a bound, where the stencil
+  /// would leave [0,1], or where one side fails), the 2n+1 points evaluated as one concurrent
+  /// batch.
   struct Jacobian {
     bool ok = false;
     std::string reason;
+    std::string method;           ///< "exact" or "central differences"
+    std::string fallback_reason;  ///< "exact" asked for but not available: why (method is then central)
     Eigen::MatrixXd J;
     Eigen::VectorXd r;
     int one_sided_columns = 0;
@@ -109,6 +114,10 @@ class Engine {
   const std::vector<const SpeedTarget*>& speed_targets() const { return speed_targets_; }
   int threads() const { return threads_; }
 
+  bool exact_derivatives() const { return exact_; }
+  long exact_jacobians() const { return exact_jacobians_.load(); }
+  long fallback_jacobians() const { return fallback_jacobians_.load(); }  ///< "exact" asked, central taken
+  std::string first_fallback_reason() const;  ///< why the first of those fell back (empty: none did)
   long points() const;            ///< distinct points evaluated
   long case_solves() const { return case_solves_.load(); }
   long case_cache_hits() const { return case_hits_.load(); }
@@ -145,6 +154,9 @@ class Engine {
   struct CaseEntry;
   std::shared_ptr<CaseEntry> find_warm_start_locked(size_t speed, const std::vector<double>& sub) const;
   void residuals_for(PointEvaluation& pe) const;
+  /// The exact Jacobian at an evaluated point; false with *why when a case lacks derivatives.
+  bool exact_jacobian(const PointEvaluation& pe, Eigen::MatrixXd* J, std::string* why) const;
+  Jacobian central_jacobian(const std::vector<double>& u, double h, const std::string& stage, int threads);
 
   const ForwardModel& model_;
   Fidelity fidelity_;
@@ -154,6 +166,9 @@ class Engine {
   double w_angle_, w_profile_, w_al_;
   int threads_;
   bool warm_starts_;
+  bool exact_ = false;
+  std::atomic<long> exact_jacobians_{0}, fallback_jacobians_{0};
+  std::string first_fallback_reason_;  ///< guarded by mutex_
 
   mutable std::mutex mutex_;
   std::map<std::pair<double, ParameterPoint>, std::shared_ptr<CaseEntry>> case_cache_;

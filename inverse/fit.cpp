@@ -233,6 +233,8 @@ Identifiability analyse_identifiability(Engine& engine, const std::vector<double
   }
   id.one_sided_columns = jac.one_sided_columns;
   id.failed_columns = jac.failed_columns;
+  id.jacobian_method = jac.method + (jac.fallback_reason.empty() ? "" : " (exact derivatives not available: " +
+                                                                         jac.fallback_reason + ")");
   return id;
 }
 
@@ -362,6 +364,9 @@ FitResult run_fit(const FitSpec& spec_in, const Targets& targets, const ForwardM
   res.history = engine.history();
   res.points = engine.points();
   res.case_solves = engine.case_solves();
+  res.exact_jacobians = engine.exact_jacobians();
+  res.fallback_jacobians = engine.fallback_jacobians();
+  res.first_fallback_reason = engine.first_fallback_reason();
   res.case_cache_hits = engine.case_cache_hits();
   res.point_cache_hits = engine.point_cache_hits();
   res.failed_points = engine.failed_points();

@@ -46,6 +46,9 @@ struct Identifiability {
   Eigen::VectorXd std;             ///< parameter units
   Eigen::MatrixXd correlation;
   std::string covariance_method;
+  /// How the Jacobian of the analysis was taken: "exact" (the model's derivatives) or "central
+  /// differences" (with the reason when exact ones were asked for and not available).
+  std::string jacobian_method = "central differences";
   bool rank_deficient = false;
   std::vector<bool> poorly_determined_parameter;  ///< weight > 0.3 in a flagged combination
   /// True where both finite-difference points of the column failed: the parameter's sensitivity
@@ -91,6 +94,10 @@ struct FitResult {
   std::vector<LocalRun> runs;
   std::vector<Engine::EvalPtr> history;
   long points = 0, case_solves = 0, case_cache_hits = 0, point_cache_hits = 0, failed_points = 0;
+  /// Jacobians from the model's exact derivatives, and those that fell back to central
+  /// differences although exact ones were asked for (optimizer.derivatives = "exact").
+  long exact_jacobians = 0, fallback_jacobians = 0;
+  std::string first_fallback_reason;  ///< why the first fallback happened
   double wall_time_s = 0;
   std::string observer_error;  ///< why on_point stopped being called (empty: it never failed)
   int threads = 1;

@@ -13,10 +13,11 @@ namespace drumcal::inverse {
 
 namespace {
 
-/// Residuals and central-difference Jacobian through the Engine. Written by hand instead of
-/// ceres::DynamicNumericDiffCostFunction because that evaluates the 2n+1 stencil points one
-/// after the other; here they go to the forward model as one concurrent batch (and through the
-/// engine's cache and warm starts).
+/// Residuals and Jacobian through the Engine: the model's exact derivatives with
+/// optimizer.derivatives = "exact" (an analytic cost function: one point per Jacobian), else
+/// central differences. Written by hand instead of ceres::DynamicNumericDiffCostFunction because
+/// that evaluates the 2n+1 stencil points one after the other; here they go to the forward model
+/// as one concurrent batch (and through the engine's cache and warm starts).
 class BatchedCentralDiffCost final : public ceres::CostFunction {
  public:
   BatchedCentralDiffCost(Engine& engine, double h, std::string stage, int threads,
@@ -39,8 +40,8 @@ class BatchedCentralDiffCost final : public ceres::CostFunction {
       std::copy(ev->residuals.begin(), ev->residuals.end(), residuals);
       return true;
     }
-    *requested_ += static_cast<long>(2 * n + 1);
     const auto jac = engine_.jacobian(u, h_, stage_ + " (jacobian)", threads_);
+    *requested_ += jac.method == "exact" ? 1L : static_cast<long>(2 * n + 1);
     if (!jac.ok) return false;
     for (size_t i = 0; i < m; ++i) {
       residuals[i] = jac.r(static_cast<Eigen::Index>(i));
@@ -130,6 +131,7 @@ LocalRun run_ceres(Engine& engine, const std::vector<double>& u0, const Optimize
       opt.name == "ceres_dogleg" ? ceres::DOGLEG : ceres::LEVENBERG_MARQUARDT;
   so.linear_solver_type = ceres::DENSE_QR;
   so.max_num_iterations = opt.max_iterations;
+  so.initial_trust_region_radius = opt.initial_trust_region_radius;
   so.function_tolerance = opt.function_tolerance;
   so.parameter_tolerance = opt.parameter_tolerance;
   so.gradient_tolerance = opt.gradient_tolerance;

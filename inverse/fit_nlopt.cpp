@@ -20,6 +20,9 @@ nlopt::algorithm algorithm_of(const std::string& name) {
   if (name == "crs2_lm") return nlopt::GN_CRS2_LM;
   if (name == "isres") return nlopt::GN_ISRES;
   if (name == "mlsl_lds") return nlopt::G_MLSL_LDS;
+  if (name == "slsqp") return nlopt::LD_SLSQP;
+  if (name == "mma") return nlopt::LD_MMA;
+  if (name == "lbfgs") return nlopt::LD_LBFGS;
   throw std::invalid_argument("not an NLopt optimizer: " + name);
 }
 
@@ -29,20 +32,39 @@ struct ObjectiveData {
   std::string stage;
   int threads = 1;
   long requested = 0;
+  long budget = 0;  ///< points; a gradient call that would pass it ends the run (max_evaluations)
+  bool budget_hit = false;
   double best = std::numeric_limits<double>::infinity();
   std::vector<double> best_u;
   Engine::StopRequest stop;  ///< set when the engine's stop check ended the run
 };
 
+/// The misfit 0.5 r^T r and, for the gradient-based algorithms (slsqp, mma, lbfgs: NLopt passes
+/// grad), its gradient J^T r with the engine's Jacobian (exact with optimizer.derivatives =
+/// "exact", else central differences of half-width fd_step).
 double objective(unsigned n, const double* x, double* grad, void* data) {
   auto* d = static_cast<ObjectiveData*>(data);
-  if (grad) std::fill(grad, grad + n, 0.0);  // only derivative-free algorithms are used
+  if (grad) std::fill(grad, grad + n, 0.0);
   std::vector<double> u(x, x + n);
   for (double& v : u) v = std::clamp(v, 0.0, 1.0);
   d->stop = d->engine->stop_request();
   if (d->stop.requested()) throw nlopt::forced_stop();  // NLopt's own way to end a run early
-  ++d->requested;
-  const auto ev = d->engine->evaluate(u, d->stage, d->threads);
+  if (grad) {
+    const long cost = d->engine->exact_derivatives() ? 1 : 2 * static_cast<long>(n) + 1;
+    if (d->requested + cost > d->budget && d->requested > 0) {
+      d->budget_hit = true;
+      throw nlopt::forced_stop();
+    }
+    const auto jac = d->engine->jacobian(u, d->opt->fd_step, d->stage + " (gradient)", d->threads);
+    d->requested += jac.method == "exact" ? 1 : 2 * static_cast<long>(n) + 1;
+    if (jac.ok) {
+      const Eigen::VectorXd g = jac.J.transpose() * jac.r;
+      for (unsigned j = 0; j < n; ++j) grad[j] = g[static_cast<Eigen::Index>(j)];
+    }
+  } else {
+    ++d->requested;
+  }
+  const auto ev = d->engine->evaluate(u, d->stage, d->threads);  // cached after a Jacobian
   if (!ev->ok) {
     // Penalty for a failed point: large but finite, and tied to the misfits seen, so the
     // model-based codes (BOBYQA, COBYLA) are not wrecked by an astronomical value.
@@ -66,6 +88,7 @@ LocalRun run_nlopt(Engine& engine, const std::vector<double>& u0, const Optimize
   data.opt = &opt;
   data.stage = stage;
   data.threads = threads;
+  data.budget = budget;
   std::vector<double> x = u0;
   try {
     const nlopt::algorithm alg = algorithm_of(opt.name);
@@ -101,8 +124,10 @@ LocalRun run_nlopt(Engine& engine, const std::vector<double>& u0, const Optimize
     if (res == nlopt::XTOL_REACHED) run.message = "parameter tolerance reached";
     if (res == nlopt::MAXEVAL_REACHED) run.message = "evaluation budget reached (" + std::to_string(budget) + " points)";
   } catch (const nlopt::forced_stop&) {
-    run.status = data.stop.requested() ? data.stop.status : "stopped";
-    run.message = data.stop.requested() ? data.stop.message : "nlopt forced stop";
+    run.status = data.stop.requested() ? data.stop.status : data.budget_hit ? "max_evaluations" : "stopped";
+    run.message = data.stop.requested() ? data.stop.message
+                  : data.budget_hit     ? "evaluation budget reached (" + std::to_string(budget) + " points)"
+                                        : "nlopt forced stop";
   } catch (const nlopt::roundoff_limited& e) {
     run.status = "converged";
     run.message = std::string("stopped by round-off: ") + e.what();

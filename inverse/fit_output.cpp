@@ -95,6 +95,8 @@ std::string fit_json_text(const FitResult& r, const FitSpec& spec, const Targets
       {"parameter_tolerance", spec.optimizer.parameter_tolerance},
       {"gradient_tolerance", spec.optimizer.gradient_tolerance},
       {"fd_step_scaled", spec.optimizer.fd_step},
+      {"derivatives", spec.optimizer.derivatives},
+      {"initial_trust_region_radius", spec.optimizer.initial_trust_region_radius},
       {"multistart", spec.optimizer.multistart},
       {"multistart_design", spec.optimizer.multistart_design},
       {"seed", spec.optimizer.seed}};
@@ -125,8 +127,8 @@ std::string fit_json_text(const FitResult& r, const FitSpec& spec, const Targets
     j["covariance_scaled"] = matrix(r.ident.covariance_scaled);
     j["correlation"] = matrix(r.ident.correlation);
     j["covariance_method"] = r.ident.covariance_method +
-                             "; Gauss-Newton (J^T J)^-1 with J the central-difference Jacobian of "
-                             "the scaled residuals, not rescaled by the reduced chi^2" +
+                             "; Gauss-Newton (J^T J)^-1 with J the Jacobian of the scaled residuals (" +
+                             r.ident.jacobian_method + "), not rescaled by the reduced chi^2" +
                              std::string(spec.normalise_groups
                                              ? "; the residuals carry the group normalisation "
                                                "1/sqrt(n_group) of [weights].normalise_groups, so "
@@ -192,7 +194,10 @@ std::string fit_json_text(const FitResult& r, const FitSpec& spec, const Targets
                             {"forward_solves", r.case_solves},
                             {"case_cache_hits", r.case_cache_hits},
                             {"point_cache_hits", r.point_cache_hits},
-                            {"failed_points", r.failed_points}};
+                            {"failed_points", r.failed_points},
+                            {"exact_jacobians", r.exact_jacobians},
+                            {"central_fallback_jacobians", r.fallback_jacobians},
+                            {"first_fallback_reason", r.first_fallback_reason}};
   j["wall_time_s"] = r.wall_time_s;
   j["threads"] = r.threads;
   json runs = json::array();
@@ -383,6 +388,10 @@ std::string brief_report(const FitResult& r, const FitSpec& spec) {
      << (r.message.empty() ? "" : " (" + r.message + ")") << "\n";
   os << "  evaluations  " << r.points << " points, " << r.case_solves << " forward solves, "
      << r.case_cache_hits << " cached cases, " << r.failed_points << " failed points\n";
+  if (spec.optimizer.derivatives == "exact")
+    os << "  derivatives  exact: " << r.exact_jacobians << " Jacobians from the model's derivatives, "
+       << r.fallback_jacobians << " by central differences (exact ones not available"
+       << (r.first_fallback_reason.empty() ? "" : "; the first: " + r.first_fallback_reason.substr(0, 200)) << ")\n";
   os << "  wall time    " << g(r.wall_time_s, 4) << " s on " << r.threads << " thread(s)\n";
   os << "  misfit       initial " << g(r.initial_misfit, 6) << " -> final " << g(r.misfit, 6)
      << "   (0.5 sum r^2 over " << r.residual_info.size() << " residuals";

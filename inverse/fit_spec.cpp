@@ -85,7 +85,7 @@ std::pair<std::string, std::string> split_override(const std::string& kv, const 
 const std::vector<std::string>& optimizer_names() {
   static const std::vector<std::string> names = {
       "ceres_lm", "ceres_dogleg", "bobyqa", "cobyla", "sbplx",
-      "direct_l", "crs2_lm",      "isres",  "mlsl_lds"};
+      "direct_l", "crs2_lm",      "isres",  "mlsl_lds", "slsqp", "mma", "lbfgs"};
   return names;
 }
 
@@ -101,7 +101,8 @@ std::string canonical_optimizer_name(const std::string& name) {
       {"ln_bobyqa", "bobyqa"},                   {"ln_cobyla", "cobyla"},
       {"ln_sbplx", "sbplx"},                     {"gn_direct_l", "direct_l"},
       {"gn_crs2_lm", "crs2_lm"},                 {"gn_isres", "isres"},
-      {"g_mlsl_lds", "mlsl_lds"}};
+      {"g_mlsl_lds", "mlsl_lds"},                {"ld_slsqp", "slsqp"},
+      {"ld_mma", "mma"},                         {"ld_lbfgs", "lbfgs"}};
   for (const auto& c : optimizer_names())
     if (c == n) return c;
   for (const auto& [a, c] : aliases)
@@ -277,7 +278,8 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
                {"name", "max_evaluations", "max_iterations", "function_tolerance",
                 "parameter_tolerance", "gradient_tolerance", "fd_step", "covariance_fd_step",
                 "initial_step", "multistart", "multistart_design", "seed", "local_optimizer",
-                "failure_penalty_factor", "svd_flag_ratio", "bounds_line_search", "max_wall_time_s"},
+                "failure_penalty_factor", "svd_flag_ratio", "bounds_line_search", "max_wall_time_s",
+                "derivatives", "initial_trust_region_radius"},
                file, "optimizer.");
     if (auto n = o->get("name")) {
       try {
@@ -310,10 +312,17 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
     positive("failure_penalty_factor", op.failure_penalty_factor, 1e12);
     positive("svd_flag_ratio", op.svd_flag_ratio, 1.0);
     positive("max_wall_time_s", op.max_wall_time_s, 1e9);
+    positive("initial_trust_region_radius", op.initial_trust_region_radius, 1e16);
     if (auto n = o->get("bounds_line_search")) {
       auto v = n->value_exact<bool>();
       if (!v) throw_input_error(file, toml_line(n), "optimizer.bounds_line_search", "must be true or false");
       op.bounds_line_search = *v;
+    }
+    if (auto n = o->get("derivatives")) {
+      op.derivatives = string(n, file, "optimizer.derivatives");
+      if (op.derivatives != "central" && op.derivatives != "exact")
+        throw_input_error(file, toml_line(n), "optimizer.derivatives",
+             "'" + op.derivatives + "' is not allowed (allowed: central, exact)");
     }
     if (auto n = o->get("multistart_design")) {
       op.multistart_design = string(n, file, "optimizer.multistart_design");

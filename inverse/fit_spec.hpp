@@ -87,6 +87,17 @@ struct OptimizerOptions {
   double failure_penalty_factor = 10.0;  ///< NLopt: failed point costs factor*max(1, worst ok misfit)
   double svd_flag_ratio = 1e-3;    ///< flag combinations with s_i/s_max below this
   bool bounds_line_search = false; ///< Ceres: projected line search after each bounded step
+  /// Ceres' initial_trust_region_radius (its default 1e4: Levenberg-Marquardt's first step is
+  /// nearly Gauss-Newton). A smaller radius damps the first steps, which keeps a model with a
+  /// bounded basin of convergence (the coupled steady route) near its start.
+  double initial_trust_region_radius = 1e4;
+  /// How the Jacobian of the residuals is taken (Ceres' steps, the covariance, the
+  /// identifiability): "central" (2n + 1 points, fd_step) or "exact" (the forward model's own
+  /// output derivatives, one point: the drum model's steady sensitivities of a coupled steady
+  /// state, docs/sensitivities.md). With "exact", a point whose derivatives are not available
+  /// (a transient or segregated run, a key outside the coupled residual) falls back to central
+  /// differences, and the fit's output counts those points.
+  std::string derivatives = "central";
 };
 
 struct FitSpec {

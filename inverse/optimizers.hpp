@@ -42,8 +42,9 @@ inline LocalRun local_run_from(const std::string& optimizer, const std::string& 
 LocalRun run_ceres(Engine& engine, const std::vector<double>& u0, const OptimizerOptions& opt,
                    long budget, const std::string& stage, int threads);
 
-/// NLopt run (bobyqa, cobyla, sbplx, direct_l, crs2_lm, isres, mlsl_lds) minimising the misfit;
-/// a failed point costs failure_penalty_factor * max(1, worst ok misfit so far).
+/// NLopt run (bobyqa, cobyla, sbplx, direct_l, crs2_lm, isres, mlsl_lds; gradient-based slsqp,
+/// mma, lbfgs with the gradient J^T r from Engine::jacobian) minimising the misfit; a failed
+/// point costs failure_penalty_factor * max(1, worst ok misfit so far).
 LocalRun run_nlopt(Engine& engine, const std::vector<double>& u0, const OptimizerOptions& opt,
                    long budget, const std::string& stage, int threads);
 

@@ -20,6 +20,41 @@ namespace drumcal {
 
 namespace {
 double finite_or_zero(double v) { return std::isfinite(v) ? v : 0.0; }
+nlohmann::json number_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); }
+
+/// The steady sensitivities: per output, d output / d key (file units of the key), null where
+/// there is none.
+nlohmann::json derivatives_json(const CoupledSensitivities& d) {
+  nlohmann::json j;
+  j["ok"] = d.ok;
+  if (!d.ok) j["reason"] = d.reason;
+  j["method"] = "steady sensitivities: dx/dp = -J^-1 dF/dp (dF/dp and J by central differences of the coupled "
+                "residual), outputs by directional differences of the diagnostics along dx/dp";
+  j["keys"] = d.keys;
+  j["key_status"] = d.key_status;
+  j["key_step"] = d.key_step;
+  auto row = [](const OutputDerivative& o) {
+    nlohmann::json e = {{"name", o.name}, {"d_by_key", nlohmann::json::array()}, {"kink", o.kink}};
+    for (double v : o.d) e["d_by_key"].push_back(number_or_null(v));
+    if (!o.note.empty()) e["note"] = o.note;
+    return e;
+  };
+  if (d.ok) {
+    j["angle_of_repose_deg"] = row(d.angle);
+    j["active_layer_thickness_m"] = row(d.active_layer);
+    nlohmann::json prof = nlohmann::json::array();
+    for (size_t i = 0; i < d.profile.size(); ++i) {
+      nlohmann::json e = row(d.profile[i]);
+      e["r_over_R"] = d.profile_r_over_R[i];
+      prof.push_back(e);
+    }
+    j["profile_u_t"] = prof;
+    j["outputs_with_a_kink"] = d.kinks;
+  }
+  j["time_s"] = {{"total", d.wall_time_s}, {"dF_dp", d.dF_dp_s}, {"jacobian", d.jacobian_s},
+                 {"factorisation", d.factorisation_s}, {"solves", d.solve_s}, {"diagnostics", d.diagnostics_s}};
+  return j;
+}
 }  // namespace
 
 std::string result_json(const Scene& scene, const RunResult& r) {
@@ -48,6 +83,7 @@ std::string result_json(const Scene& scene, const RunResult& r) {
     if (!c.reason.empty()) j["coupled_step"]["reason"] = c.reason;
   }
   if (!r.steady_note.empty()) j["steadiness"] = r.steady_note;
+  if (r.derivatives) j["derivatives"] = derivatives_json(*r.derivatives);
   j["scene"] = scene.source_file;
   j["rpm"] = scene.operation.rpm;
   const bool have = r.ok && r.diagnostics.surface.ok;

@@ -158,8 +158,17 @@ RunResult run_steady(const Scene& scene, const RunOptions& options) {
     res.speed_max = std::max(res.speed_max, std::hypot(res.last.us_x[c], res.last.us_y[c]));
   res.diagnostics = compute_bed_diagnostics(mesh, res.average.alpha_s, res.average.us_x, res.average.us_y,
                                             scene.operation.omega(), scene.diagnostics);
+  if (!options.derivative_keys.empty())
+    res.derivatives = std::make_shared<const CoupledSensitivities>(
+        coupled_sensitivities(scene, co.field, options.derivative_keys));
   res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return res;
+}
+
+std::string derivatives_missing_reason(const RunResult& r) {
+  if (r.derivatives) return r.derivatives->ok ? "" : r.derivatives->reason;
+  return "exact derivatives need a coupled steady state (numerics.mode = \"steady\", numerics.step = \"coupled\"); "
+         "this run: " + r.mode + (r.mode_reason.empty() ? "" : " (" + r.mode_reason + ")");
 }
 
 // Over 120 lines: the time loop, its step control, averaging windows and steadiness test share the loop state.

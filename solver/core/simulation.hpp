@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "core/coupled_sensitivity.hpp"
 #include "core/flow_field.hpp"
 #include "core/two_fluid_solver.hpp"
 #include "diagnostics/bed_diagnostics.hpp"
@@ -56,12 +57,21 @@ struct RunResult {
   long steady_spinup_steps = 0;     ///< steady mode: plain steps before the acceleration
   std::vector<double> steady_residual_history;  ///< steady mode: max scaled |G(x) - x| per accelerated map evaluation
   CoupledStepReport coupled;        ///< steady mode with numerics.step = "coupled"
+  /// RunOptions::derivative_keys asked and a coupled steady state found: the steady
+  /// sensitivities there (core/coupled_sensitivity.hpp); else null (derivatives_missing_reason).
+  std::shared_ptr<const CoupledSensitivities> derivatives;
 };
 
 struct RunOptions {
   bool progress = false;                   ///< print a progress line on stderr
   const FlowField* initial = nullptr;      ///< warm start (same mesh), else a flat bed at rest
+  /// Scene keys (float) whose derivatives of the outputs are wanted: computed at a coupled steady
+  /// state (numerics.mode = "steady", numerics.step = "coupled"); other runs have none.
+  std::vector<std::string> derivative_keys;
 };
+
+/// Why a run asked for derivatives has none usable: empty when r.derivatives is ok.
+std::string derivatives_missing_reason(const RunResult& r);
 
 /// End time of a scene's run [s]: numerics.end_time_s, or revolutions * 60/|rpm|
 /// (1 s per "revolution" for a drum at rest).

@@ -19,6 +19,38 @@ struct SolverState {
 
 namespace {
 
+/// The run's steady sensitivities in the CaseResult's layout.
+OutputDerivatives derivatives_of(const RunResult& r, const CaseResult& out, const std::vector<std::string>& keys) {
+  OutputDerivatives d;
+  d.keys = keys;
+  d.method = "steady sensitivities: dx/dp = -J^-1 dF/dp at the coupled steady state, outputs by the chain rule";
+  if (!out.ok) {
+    d.reason = "the evaluation failed";
+    return d;
+  }
+  d.reason = derivatives_missing_reason(r);
+  if (r.derivatives) {
+    d.wall_time_s = r.derivatives->wall_time_s;
+    d.key_status = r.derivatives->key_status;
+  }
+  if (!d.reason.empty()) return d;
+  const CoupledSensitivities& cs = *r.derivatives;
+  if (cs.profile.size() != out.profile.size()) {
+    d.reason = "the sensitivities found " + std::to_string(cs.profile.size()) + " valid profile samples, the run " +
+               std::to_string(out.profile.size());
+    return d;
+  }
+  d.angle_of_repose_deg = cs.angle.d;
+  d.active_layer_thickness_m = cs.active_layer.d;
+  for (const OutputDerivative& p : cs.profile) d.profile.push_back(p.d);
+  for (const OutputDerivative* o : {&cs.angle, &cs.active_layer})
+    if (o->kink) d.kinks.push_back(o->name + ": " + o->note);
+  for (const OutputDerivative& p : cs.profile)
+    if (p.kink) d.kinks.push_back(p.name + ": " + p.note);
+  d.ok = true;
+  return d;
+}
+
 class DrumModel final : public ForwardModel {
  public:
   explicit DrumModel(Scene base) : base_(std::move(base)) {}
@@ -32,6 +64,7 @@ class DrumModel final : public ForwardModel {
     apply_parameter(s, "operation.rpm", c.rpm, "case");
     for (const auto& [k, v] : c.parameters) apply_parameter(s, k, v, "parameter point");
     RunOptions ro;
+    ro.derivative_keys = c.derivative_keys;
     if (c.warm_start && c.warm_start->cell_size_m == s.numerics.cell_size_m &&
         c.warm_start->radius_m == s.drum.radius())
       ro.initial = &c.warm_start->field;
@@ -59,6 +92,7 @@ class DrumModel final : public ForwardModel {
       st->field = r.last;
       out.state = st;
     }
+    if (!c.derivative_keys.empty()) out.derivatives = derivatives_of(r, out, c.derivative_keys);
     out.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!c.output_dir.empty()) write_run_outputs(c.output_dir, s, r);
     return out;

@@ -43,10 +43,30 @@ struct Fidelity {
 struct Case {
   double rpm = 20.0;
   ParameterPoint parameters;
+  /// Scene keys whose output derivatives are asked for (CaseResult::derivatives); empty: none.
+  std::vector<std::string> derivative_keys;
   std::shared_ptr<const SolverState> warm_start;  ///< may be null (cold start)
   /// Non-empty: the model also writes its run folder here (the drum model: the folder of
   /// `drumcal run`, result.json included, for the scene it ran). Models without one ignore it.
   std::string output_dir;
+};
+
+/// Derivatives of one CaseResult's outputs with respect to the keys of Case::derivative_keys, per
+/// file unit of each key. The drum model gives them for a coupled steady state (the steady
+/// sensitivities, docs/sensitivities.md); a model or run that cannot says why in `reason`.
+struct OutputDerivatives {
+  bool ok = false;
+  std::string reason;                   ///< empty when ok
+  std::string method;                   ///< how they were computed
+  std::vector<std::string> keys;        ///< as asked
+  /// Per key: "ok", "one-sided (at the range's end)", or why there is no derivative (then that
+  /// key's entries are NaN).
+  std::vector<std::string> key_status;
+  std::vector<double> angle_of_repose_deg;       ///< per key
+  std::vector<double> active_layer_thickness_m;  ///< per key (NaN without an active layer)
+  std::vector<std::vector<double>> profile;      ///< [i][j]: d CaseResult::profile[i].u_t / d key j
+  std::vector<std::string> kinks;       ///< outputs at a kink, each with what was done there
+  double wall_time_s = 0;               ///< cost of the derivatives alone (inside wall_time_s)
 };
 
 /// The outputs of one forward evaluation of one speed: what the fit (inverse::CaseOutcome), the
@@ -66,6 +86,7 @@ struct CaseResult {
   long steps = 0;                  ///< time steps or nonlinear iterations spent
   int cells = 0;                   ///< grid cells (drum model; else 0)
   std::shared_ptr<const SolverState> state;  ///< final state, for warm starts (may be null)
+  OutputDerivatives derivatives;             ///< when Case::derivative_keys was not empty
 };
 
 class ForwardModel {

@@ -241,6 +241,112 @@ TEST(InverseFit, RosenbrockThroughTheSameInterfaceConvergesToOneOne) {
   }
 }
 
+TEST(InverseFit, ExactDerivativesGiveTheCentralJacobianAndFewerPoints) {
+  // Rosenbrock's closed-form output derivatives through optimizer.derivatives = "exact": the
+  // engine's Jacobian (chain rule through the scaled parameters and the profile interpolation)
+  // equals the central-difference one, and Ceres converges to (1, 1) on one point per Jacobian.
+  const auto model = make_analytic_model("rosenbrock");
+  Targets t;
+  t.file = "rosenbrock-targets";
+  SpeedTarget s;
+  s.rpm = 20;
+  s.angle_deg = 0;
+  s.angle_sigma_deg = 1;
+  s.profile = {{0.5, 0.0, 1.0}};
+  t.speeds = {s};
+  auto spec_with = [](const std::string& derivatives) {
+    FitSpec spec;
+    spec.file = "rosenbrock-spec";
+    spec.speeds = {20};
+    spec.threads = 1;
+    spec.parameters = {param("rosenbrock.x", -2, 2, Scale::kLinear, {-1.2}),
+                       param("rosenbrock.y", -2, 2, Scale::kLinear, {1.0})};
+    spec.optimizer.name = "ceres_lm";
+    spec.optimizer.max_evaluations = 4000;
+    spec.optimizer.function_tolerance = 1e-15;
+    spec.optimizer.parameter_tolerance = 1e-12;
+    spec.optimizer.derivatives = derivatives;
+    return spec;
+  };
+  {
+    const FitSpec exact = spec_with("exact"), central = spec_with("central");
+    const ParameterSpace space(exact);
+    Engine e_exact(*model, Fidelity{}, t, exact, space, 1), e_central(*model, Fidelity{}, t, central, space, 1);
+    const std::vector<double> u = {0.3, 0.65};
+    const auto je = e_exact.jacobian(u, 1e-4, "test");
+    const auto jc = e_central.jacobian(u, 1e-4, "test");
+    ASSERT_TRUE(je.ok && jc.ok);
+    EXPECT_EQ(je.method, "exact");
+    EXPECT_EQ(jc.method, "central differences");
+    EXPECT_LT((je.J - jc.J).cwiseAbs().maxCoeff(), 1e-6 * jc.J.cwiseAbs().maxCoeff());
+    EXPECT_EQ(e_exact.points(), 1);   // the exact Jacobian costs its point only
+    EXPECT_EQ(e_central.points(), 5); // 2n + 1
+  }
+  FitRunOptions ro;
+  ro.progress = false;
+  const FitResult re = run_fit(spec_with("exact"), t, *model, ro);
+  const FitResult rc = run_fit(spec_with("central"), t, *model, ro);
+  EXPECT_NEAR(re.x[0], 1.0, 1e-3);
+  EXPECT_NEAR(re.x[1], 1.0, 2e-3);
+  EXPECT_GT(re.exact_jacobians, 0);
+  EXPECT_EQ(re.fallback_jacobians, 0);
+  EXPECT_EQ(rc.exact_jacobians, 0);
+  EXPECT_LT(re.points, rc.points);
+  EXPECT_EQ(re.ident.jacobian_method, "exact");
+  std::printf("[rosenbrock exact vs central] points %ld vs %ld, x = (%.6f, %.6f)\n", re.points, rc.points, re.x[0],
+              re.x[1]);
+}
+
+TEST(InverseFit, GradientBasedNloptAlgorithmsConvergeOnRosenbrockWithExactDerivatives) {
+  const auto model = make_analytic_model("rosenbrock");
+  Targets t;
+  t.file = "rosenbrock-targets";
+  SpeedTarget s;
+  s.rpm = 20;
+  s.angle_deg = 0;
+  s.angle_sigma_deg = 1;
+  s.profile = {{0.5, 0.0, 1.0}};
+  t.speeds = {s};
+  for (const char* opt : {"slsqp", "mma", "lbfgs"}) {
+    FitSpec spec;
+    spec.file = "rosenbrock-spec";
+    spec.speeds = {20};
+    spec.threads = 1;
+    spec.parameters = {param("rosenbrock.x", -2, 2, Scale::kLinear, {-1.2}),
+                       param("rosenbrock.y", -2, 2, Scale::kLinear, {1.0})};
+    spec.optimizer.name = opt;
+    spec.optimizer.max_evaluations = 4000;
+    spec.optimizer.function_tolerance = 1e-15;
+    spec.optimizer.parameter_tolerance = 1e-12;
+    spec.optimizer.derivatives = "exact";
+    FitRunOptions ro;
+    ro.progress = false;
+    const FitResult r = run_fit(spec, t, *model, ro);
+    std::printf("[rosenbrock %s, exact gradient] points %ld, x = (%.6f, %.6f), misfit %.3g\n", opt, r.points, r.x[0],
+                r.x[1], r.misfit);
+    EXPECT_NEAR(r.x[0], 1.0, 1e-3) << opt;
+    EXPECT_NEAR(r.x[1], 1.0, 2e-3) << opt;
+    EXPECT_GT(r.exact_jacobians, 0) << opt;
+  }
+}
+
+TEST(InverseFit, ExactDerivativesFallBackToCentralDifferencesAndSayWhy) {
+  // The drum surrogate gives no derivatives: every Jacobian falls back, and the fit says why.
+  const auto model = make_analytic_model("drum_surrogate");
+  FitSpec spec = surrogate_spec({20, 42, 65}, "ceres_lm");
+  spec.optimizer.derivatives = "exact";
+  spec.optimizer.max_evaluations = 40;
+  const Targets targets = twin_targets(*model, spec, kTruth);
+  FitRunOptions ro;
+  ro.progress = false;
+  const FitResult r = run_fit(spec, targets, *model, ro);
+  EXPECT_EQ(r.exact_jacobians, 0);
+  EXPECT_GT(r.fallback_jacobians, 0);
+  EXPECT_NE(r.first_fallback_reason.find("gave no derivatives"), std::string::npos) << r.first_fallback_reason;
+  EXPECT_NE(r.ident.jacobian_method.find("central differences (exact derivatives not available"), std::string::npos)
+      << r.ident.jacobian_method;
+}
+
 TEST(InverseFit, FailingModelFitCompletesAndRecordsFailures) {
   const auto model = make_analytic_model("failing_surrogate");
   for (const char* opt : {"ceres_lm", "bobyqa"}) {
