@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <exception>
 #include <limits>
+#include <memory>
+#include <mutex>
 #include <optional>
 
 #include "common/input_error.hpp"
@@ -29,9 +31,28 @@ struct Measured {
   std::vector<double> profile;  ///< u_t of every profile sample, NaN where not valid
 };
 
+/// The lattice resampling of a grid (radius, cell size), built once per process and shared: a
+/// fit differentiates hundreds of states on one grid, and building the map costs as much as 5-10
+/// resamplings. A few grids at most are kept.
+std::shared_ptr<const LatticeResampler> resampler_for(const DrumMesh& mesh, double cell_size,
+                                                      const DiagnosticsOptions& opt) {
+  static std::mutex m;
+  static std::vector<std::pair<std::pair<double, double>, std::shared_ptr<const LatticeResampler>>> cache;
+  const std::pair<double, double> key{mesh.radius(), cell_size};
+  std::lock_guard<std::mutex> lock(m);
+  for (const auto& [k, r] : cache)
+    if (k == key) return r;
+  auto r = std::make_shared<const LatticeResampler>(mesh, lattice_spacing(mesh.radius(), opt),
+                                                    mesh.radius() - opt.wall_margin_m);
+  if (cache.size() >= 4) cache.erase(cache.begin());
+  cache.emplace_back(key, r);
+  return r;
+}
+
 class Measurer {
  public:
-  Measurer(const DrumMesh& mesh, const Scene& scene) : mesh_(mesh), scene_(scene) {
+  Measurer(const DrumMesh& mesh, const Scene& scene)
+      : mesh_(mesh), scene_(scene), lattice_(resampler_for(mesh, scene.numerics.cell_size_m, opt_)) {
     opt_.extra_levels.clear();  // only the scene's iso-level is an output
   }
   Measured operator()(const Eigen::VectorXd& x, std::vector<ProfilePoint>* samples = nullptr) {
@@ -46,7 +67,8 @@ class Measurer {
     const double omega = scene_.operation.omega();
     const auto& spec = scene_.diagnostics;
     Measured m;
-    const SurfaceFit s = angle_of_repose(mesh_, a, omega, spec.iso_level, spec, opt_);
+    // angle_of_repose() on the stored resampling (its lattice point for point, one sparse product).
+    const SurfaceFit s = fit_surface(lattice_->apply(a), spec.iso_level, omega, mesh_.radius(), spec, opt_);
     if (s.ok) m.angle = s.angle_deg;
     const ActiveLayer al = active_layer(mesh_, a, ux, uy, omega, spec, opt_);
     if (al.ok) m.active_layer = al.thickness_m;
@@ -62,6 +84,7 @@ class Measurer {
   const DrumMesh& mesh_;
   const Scene& scene_;
   DiagnosticsOptions opt_;
+  std::shared_ptr<const LatticeResampler> lattice_;
 };
 
 /// Directional derivative of one output from its values at x - e v, x, x + e v (small step) and,

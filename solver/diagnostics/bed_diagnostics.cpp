@@ -16,10 +16,6 @@ std::string fmt(double v) { return format_significant(v, 4); }
 
 double sign_of(double omega) { return omega < 0 ? -1.0 : 1.0; }
 
-double default_spacing(double radius, const DiagnosticsOptions& opt) {
-  return opt.resample_spacing_m > 0 ? opt.resample_spacing_m : radius / 160.0;
-}
-
 /// A point strictly inside the wall polygon on the ray through x (interpolate() is NaN outside).
 Eigen::Vector2d inside_wall(const DrumMesh& mesh, const Eigen::Vector2d& x) {
   const double r_in = mesh.radius() * std::cos(0.5 * mesh.dtheta()) * (1.0 - 1e-9);
@@ -94,6 +90,41 @@ LatticeField resample_on_lattice(const DrumMesh& mesh, const Eigen::VectorXd& fi
       const Eigen::Vector2d x(f.x0 + i * h, f.y0 + j * h);
       if (x.norm() <= r_max) f.v[static_cast<size_t>(j) * n + i] = mesh.interpolate(field, x);
     }
+  return f;
+}
+
+double lattice_spacing(double radius, const DiagnosticsOptions& opt) {
+  return opt.resample_spacing_m > 0 ? opt.resample_spacing_m : radius / 160.0;
+}
+
+LatticeResampler::LatticeResampler(const DrumMesh& mesh, double h, double r_max) {
+  // The same lattice as resample_on_lattice, point for point.
+  LatticeField& f = shape_;
+  f.h = h;
+  const int n = static_cast<int>(std::ceil(2.0 * r_max / h)) + 3;
+  f.nx = f.ny = n;
+  f.x0 = f.y0 = -0.5 * (n - 1) * h;
+  f.v.assign(static_cast<size_t>(n) * n, std::numeric_limits<double>::quiet_NaN());
+  start_.push_back(0);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const Eigen::Vector2d x(f.x0 + i * h, f.y0 + j * h);
+      if (!(x.norm() <= r_max)) continue;
+      const auto w = mesh.interpolation_weights(x);
+      if (w.empty()) continue;  // outside the wall polygon: NaN, as interpolate()
+      point_.push_back(j * n + i);
+      weight_.insert(weight_.end(), w.begin(), w.end());
+      start_.push_back(static_cast<int>(weight_.size()));
+    }
+}
+
+LatticeField LatticeResampler::apply(const Eigen::VectorXd& field) const {
+  LatticeField f = shape_;
+  for (size_t k = 0; k < point_.size(); ++k) {
+    double v = 0;
+    for (int q = start_[k]; q < start_[k + 1]; ++q) v += weight_[q].second * field[weight_[q].first];
+    f.v[static_cast<size_t>(point_[k])] = v;
+  }
   return f;
 }
 
@@ -345,7 +376,7 @@ SurfaceFit angle_of_repose(const DrumMesh& mesh, const Eigen::VectorXd& alpha, d
   }
   const double r_max = mesh.radius() - opt.wall_margin_m;
   const LatticeField lat =
-      resample_on_lattice(mesh, alpha, default_spacing(mesh.radius(), opt), r_max);
+      resample_on_lattice(mesh, alpha, lattice_spacing(mesh.radius(), opt), r_max);
   return fit_surface(lat, level, omega, mesh.radius(), spec, opt);
 }
 
@@ -462,7 +493,7 @@ BedDiagnostics compute_bed_diagnostics(const DrumMesh& mesh, const Eigen::Vector
   }
   const double r_max = mesh.radius() - opt.wall_margin_m;
   const LatticeField lat =
-      resample_on_lattice(mesh, alpha, default_spacing(mesh.radius(), opt), r_max);
+      resample_on_lattice(mesh, alpha, lattice_spacing(mesh.radius(), opt), r_max);
   d.surface = fit_surface(lat, spec.iso_level, omega, mesh.radius(), spec, opt);
   for (double lv : opt.extra_levels)
     d.extra_levels.push_back(fit_surface(lat, lv, omega, mesh.radius(), spec, opt));

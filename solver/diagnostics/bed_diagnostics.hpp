@@ -131,6 +131,28 @@ struct LatticeField {
 LatticeField resample_on_lattice(const DrumMesh& mesh, const Eigen::VectorXd& field, double h,
                                  double r_max);
 
+/// resample_on_lattice as a stored linear map (DrumMesh::interpolation_weights of every lattice
+/// point): built once for a mesh, it resamples any cell field by a sparse product, without the
+/// point location and the trigonometry of each point. apply(f) equals resample_on_lattice(mesh, f,
+/// h, r_max) to rounding (test Diagnostics.LatticeResamplerMatchesResampleOnLattice). Used where
+/// one mesh's fields are resampled many times (the directional differences of the steady
+/// sensitivities, core/coupled_sensitivity.hpp).
+class LatticeResampler {
+ public:
+  LatticeResampler(const DrumMesh& mesh, double h, double r_max);
+  LatticeField apply(const Eigen::VectorXd& field) const;
+
+ private:
+  LatticeField shape_;                       ///< geometry; v holds NaN outside r_max, 0 inside
+  std::vector<int> point_;                   ///< lattice index of each stored point
+  std::vector<int> start_;                   ///< its weights are [start_[k], start_[k + 1])
+  std::vector<std::pair<int, double>> weight_;
+};
+
+/// The lattice spacing the diagnostics use for a drum of radius R (opt.resample_spacing_m, or
+/// R / 160).
+double lattice_spacing(double radius, const DiagnosticsOptions& opt = {});
+
 /// Marching squares on a lattice: all iso-line pieces at `level` as polylines (closed ones have
 /// first == last point). Squares with a NaN corner are skipped (so pieces end there).
 std::vector<std::vector<Eigen::Vector2d>> contour_lattice(const LatticeField& f, double level);

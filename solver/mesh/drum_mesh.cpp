@@ -180,4 +180,35 @@ double DrumMesh::interpolate(const Eigen::VectorXd& field, const Eigen::Vector2d
   return (1 - wr) * ring_value(j) + wr * ring_value(j + 1);
 }
 
+std::vector<std::pair<int, double>> DrumMesh::interpolation_weights(const Eigen::Vector2d& x) const {
+  std::vector<std::pair<int, double>> w;
+  if (locate(x) < 0) return w;
+  const double r = x.norm();
+  double th = std::atan2(x.y(), x.x());
+  if (th < 0) th += kTwoPi;
+  const double s = th / dtheta_ - 0.5;
+  const int i0 = static_cast<int>(std::floor(s));
+  const double wt = s - i0;
+  auto ring = [&](int j, double f) {
+    w.emplace_back(cell(j, i0), f * (1 - wt));
+    w.emplace_back(cell(j, i0 + 1), f * wt);
+  };
+  if (r <= ring_centroid_r_[0]) {
+    const double a = r / ring_centroid_r_[0];
+    w.emplace_back(0, 1 - a);
+    ring(0, a);
+    return w;
+  }
+  if (r >= ring_centroid_r_[n_r_ - 1]) {
+    ring(n_r_ - 1, 1.0);
+    return w;
+  }
+  int j = 0;
+  while (j + 1 < n_r_ && ring_centroid_r_[j + 1] < r) ++j;
+  const double wr = (r - ring_centroid_r_[j]) / (ring_centroid_r_[j + 1] - ring_centroid_r_[j]);
+  ring(j, 1 - wr);
+  ring(j + 1, wr);
+  return w;
+}
+
 }  // namespace drumcal

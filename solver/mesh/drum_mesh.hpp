@@ -21,6 +21,7 @@
 /// Cell numbering: 0 = centre cell; ring j (0-based, from the centre), sector i (0-based,
 /// counter-clockwise from theta = 0 on +x) is 1 + j n_theta + i.
 #include <Eigen/Dense>
+#include <utility>
 #include <vector>
 
 namespace drumcal {
@@ -79,6 +80,10 @@ class DrumMesh {
   /// centre cell inside ring 0's centroid radius, constant beyond the outer centroid radius.
   /// Returns NaN outside the drum.
   double interpolate(const Eigen::VectorXd& field, const Eigen::Vector2d& x) const;
+  /// The same interpolation as (cell, weight) pairs: interpolate(f, x) = sum w f[cell] (to
+  /// rounding); empty outside the drum. The map is linear in the field, so a resampling can be
+  /// stored once and applied to many fields (diagnostics/bed_diagnostics.hpp LatticeResampler).
+  std::vector<std::pair<int, double>> interpolation_weights(const Eigen::Vector2d& x) const;
 
  private:
   double radius_ = 0, r_c_ = 0, dtheta_ = 0;

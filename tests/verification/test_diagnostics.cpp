@@ -6,6 +6,7 @@
 #include <fstream>
 #include <limits>
 #include <map>
+#include <random>
 #include <sstream>
 #include <string>
 
@@ -370,6 +371,33 @@ TEST(Diagnostics, ReproducesDemTargetsFromDemField) {
                 d.extra_levels[1].angle_deg, t.angle04, d.active_layer.thickness_m * 1e3,
                 t.layer * 1e3, d.active_layer.r_surface_m * 1e3, d.active_layer.r_zero_m * 1e3);
   }
+}
+
+TEST(Diagnostics, LatticeResamplerMatchesResampleOnLattice) {
+  // The stored linear map (DrumMesh::interpolation_weights per lattice point) against
+  // resample_on_lattice on a random field: the same NaN points, the same values to rounding.
+  const DrumMesh mesh = DrumMesh::build(0.05, 0.005);
+  std::mt19937 gen(3);
+  std::uniform_real_distribution<double> U(-1.0, 1.0);
+  Eigen::VectorXd f(mesh.num_cells());
+  for (int c = 0; c < mesh.num_cells(); ++c) f[c] = U(gen);
+  const double h = 0.05 / 160.0, r_max = 0.05 - 3e-3;
+  const LatticeField a = resample_on_lattice(mesh, f, h, r_max);
+  const LatticeField b = LatticeResampler(mesh, h, r_max).apply(f);
+  ASSERT_EQ(a.nx, b.nx);
+  ASSERT_EQ(a.v.size(), b.v.size());
+  double worst = 0;
+  long inside = 0;
+  for (size_t k = 0; k < a.v.size(); ++k) {
+    ASSERT_EQ(std::isnan(a.v[k]), std::isnan(b.v[k])) << k;
+    if (std::isnan(a.v[k])) continue;
+    ++inside;
+    worst = std::max(worst, std::abs(a.v[k] - b.v[k]));
+  }
+  EXPECT_GT(inside, 50000);
+  EXPECT_LT(worst, 1e-14);
+  // The weights of one point outside the drum: none.
+  EXPECT_TRUE(mesh.interpolation_weights(Eigen::Vector2d(0.06, 0.0)).empty());
 }
 
 }  // namespace
