@@ -107,6 +107,8 @@ class Engine {
   };
   Jacobian jacobian(const std::vector<double>& u, double h, const std::string& stage,
                     int threads = 0);
+  /// Always by central differences (the comparison beside an exact Jacobian).
+  Jacobian central_jacobian(const std::vector<double>& u, double h, const std::string& stage, int threads = 0);
 
   const std::vector<ResidualInfo>& residual_info() const { return info_; }
   size_t residual_count() const { return info_.size(); }
@@ -156,7 +158,6 @@ class Engine {
   void residuals_for(PointEvaluation& pe) const;
   /// The exact Jacobian at an evaluated point; false with *why when a case lacks derivatives.
   bool exact_jacobian(const PointEvaluation& pe, Eigen::MatrixXd* J, std::string* why) const;
-  Jacobian central_jacobian(const std::vector<double>& u, double h, const std::string& stage, int threads);
 
   const ForwardModel& model_;
   Fidelity fidelity_;

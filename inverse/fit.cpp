@@ -359,6 +359,16 @@ FitResult run_fit(const FitSpec& spec_in, const Targets& targets, const ForwardM
       res.ident.message = "skipped: " + engine.stop_request().message;
     else
       res.ident = analyse_identifiability(engine, res.u, h, opt.svd_flag_ratio, spec.threads);
+    if (res.ident.ok && res.ident.jacobian_method == "exact" && !(ro.interrupt && ro.interrupt->load() != 0)) {
+      // The central-difference analysis beside the exact one (2n + 1 more points).
+      const auto jc = engine.central_jacobian(res.u, h, "covariance (central differences, for comparison)",
+                                              spec.threads);
+      if (jc.ok && jc.failed_columns == 0) {
+        res.ident_central = identifiability_from_jacobian(space, res.u, jc.J, jc.r, opt.svd_flag_ratio);
+        res.jacobian_exact_vs_central =
+            (res.ident.jacobian - jc.J).cwiseAbs().maxCoeff() / std::max(jc.J.cwiseAbs().maxCoeff(), 1e-300);
+      }
+    }
   }
   progress.finish_at(static_cast<double>(engine.points()), "best misfit " + fmt(res.misfit, 6));
   res.history = engine.history();

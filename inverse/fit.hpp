@@ -90,6 +90,10 @@ struct FitResult {
   double misfit = 0, initial_misfit = 0;
   Engine::EvalPtr best, start;
   Identifiability ident;
+  /// optimizer.derivatives = "exact" and an exact Jacobian at the optimum: the same analysis on
+  /// the central-difference Jacobian there (fd_step), for comparison; not ok otherwise.
+  Identifiability ident_central;
+  double jacobian_exact_vs_central = 0;  ///< max |J_exact - J_central| / max |J_central|
   std::vector<ResidualInfo> residual_info;
   std::vector<LocalRun> runs;
   std::vector<Engine::EvalPtr> history;

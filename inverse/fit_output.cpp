@@ -148,6 +148,25 @@ std::string fit_json_text(const FitResult& r, const FitSpec& spec, const Targets
       sv.push_back(e);
     }
     j["singular_values"] = sv;
+    if (r.ident_central.ok) {
+      // The same analysis on the central-difference Jacobian at the optimum, beside the exact one.
+      json c;
+      c["jacobian_method"] = "central differences, half-width fd_step = " + g(spec.optimizer.covariance_fd_step > 0
+                                                                                   ? spec.optimizer.covariance_fd_step
+                                                                                   : spec.optimizer.fd_step, 4) +
+                             " (scaled)";
+      c["jacobian_max_relative_difference_to_exact"] = json_number(r.jacobian_exact_vs_central);
+      c["std"] = json::array();
+      for (Eigen::Index i = 0; i < r.ident_central.std.size(); ++i) c["std"].push_back(json_number(r.ident_central.std(i)));
+      c["covariance"] = matrix(r.ident_central.covariance);
+      c["correlation"] = matrix(r.ident_central.correlation);
+      json csv = json::array();
+      for (const auto& cb : r.ident_central.combinations)
+        csv.push_back({{"value", json_number(cb.singular_value)}, {"ratio", json_number(cb.ratio)},
+                       {"combination_text", cb.text}});
+      c["singular_values"] = csv;
+      j["central_difference_analysis"] = c;
+    }
     j["identifiability_flags"] = r.ident.flags;
     j["jacobian_one_sided_columns"] = r.ident.one_sided_columns;
     j["reduced_chi2"] = json_number(r.ident.reduced_chi2);
@@ -424,6 +443,14 @@ std::string brief_report(const FitResult& r, const FitSpec& spec) {
                     g(c.singular_value, 4).c_str(), g(c.ratio, 3).c_str(),
                     c.poorly_determined ? "POORLY DETERMINED  " : "");
       os << line << c.text << "\n";
+    }
+    if (r.ident_central.ok) {
+      os << "\n  beside it, the central-difference Jacobian at the optimum (max relative difference to the exact one "
+         << g(r.jacobian_exact_vs_central, 3) << "):\n    std        ";
+      for (Eigen::Index i = 0; i < r.ident_central.std.size(); ++i) os << " " << g(r.ident_central.std(i), 4);
+      os << "\n    singular values";
+      for (const auto& c : r.ident_central.combinations) os << " " << g(c.singular_value, 4);
+      os << "\n";
     }
     if (!r.ident.flags.empty()) {
       os << "\n  findings:\n";

@@ -13,7 +13,9 @@ point). Per repeat, in rotating order:
             (1 +- h) times its value, every run warm-started from COLD
 
 Each run's cost is result.json's wall_time_s (the solver, and the derivatives when asked; the
-process start and the file output are left out, the same for all three). The exact derivatives
+process start and the file output are left out, the same for all three). Every run is its own
+process, so every exact run also builds the grid's lattice resampling, which a fit (one process)
+builds once: the ratio is also given without it. The exact derivatives
 are also compared with the central ones (relative difference of d angle / d key).
 
     experiments/benchmarks/sensitivity_bench.py [--cell 0.01] [--rpm 20] [--repeats 5] [--h 1e-3]
@@ -61,6 +63,7 @@ def main():
         cold = checked(drumcal_run(a.drumcal, cold_dir, base), "the cold run")
         sets = lambda p: base + ["%s=%r" % (k, v) for k, v in p.items()]
         runs = {"plain": [], "exact": [], "central": []}
+        once = []  # the exact runs' one-off lattice resampler (built once per process and grid)
         exact_d, central_d = None, None
         order = ["plain", "exact", "central"]
         for rep in range(a.repeats):
@@ -76,6 +79,7 @@ def main():
                     if not d["ok"]:
                         sys.exit("sensitivity_bench: no derivatives: %s" % d.get("reason"))
                     runs[kind].append(r["wall_time_s"])
+                    once.append(d["time_s"].get("lattice_resampler_once_per_grid_and_process", 0.0))
                     exact_d = dict(zip(d["keys"], d["angle_of_repose_deg"]["d_by_key"]))
                     exact_time = d["time_s"]
                 else:
@@ -98,6 +102,11 @@ def main():
             "central_relative_step": a.h, "cells": cold["cells"], "cold_wall_s": cold["wall_time_s"],
             "runs_wall_s": runs, "median_wall_s": med,
             "ratio_exact_over_plain": med["exact"] / med["plain"],
+            # In a fit (one process) the resampler is built at the first evaluation only; each CLI
+            # run here is its own process, so every exact run pays it.
+            "lattice_resampler_once_s_median": statistics.median(once),
+            "ratio_exact_over_plain_without_the_one_off_resampler":
+                (med["exact"] - statistics.median(once)) / med["plain"],
             "ratio_central_over_plain": med["central"] / med["plain"],
             "ratio_central_over_exact": med["central"] / med["exact"],
             "exact_derivative_time_s": exact_time,

@@ -11,6 +11,7 @@
 
 #include "common/input_error.hpp"
 #include "common/number_format.hpp"
+#include "coupled/newton.hpp"
 #include "coupled/sensitivity.hpp"
 #include "diagnostics/bed_diagnostics.hpp"
 
@@ -124,7 +125,8 @@ double directional(const OneOutput& s, double e, const std::optional<OneOutput>&
 
 // Over 60 lines: the steps share the state, the factorisation and the measured outputs.
 CoupledSensitivities coupled_sensitivities(const Scene& scene, const FlowField& steady,
-                                           const std::vector<std::string>& keys) {
+                                           const std::vector<std::string>& keys,
+                                           coupled::JacobianCache* solve_jacobian) {
   const double t_start = now_s();
   CoupledSensitivities out;
   out.keys = keys;
@@ -154,6 +156,7 @@ CoupledSensitivities coupled_sensitivities(const Scene& scene, const FlowField& 
     const double volume = coupled::solids_volume(mesh, x);
     const coupled::Discretisation d(scene, mesh);
     const coupled::Residual R(d, volume);
+    out.setup_s = now_s() - t_start;
 
     // dF/dp, one key at a time; keys that do not enter F get no column.
     double t0 = now_s();
@@ -176,19 +179,31 @@ CoupledSensitivities coupled_sensitivities(const Scene& scene, const FlowField& 
     out.dF_dp_s = now_s() - t0;
 
     coupled::SteadyLinearisation lin;
-    const bool factorised = lin.factorise(R, x);
+    Eigen::MatrixXd S;
+    std::string reuse_note;
+    if (solve_jacobian && lin.reuse(R, x, *solve_jacobian)) {
+      S = lin.forward(dFdp);
+      if (S.size() == 0 && dFdp.cols() > 0) reuse_note = lin.reason + "; ";
+      else out.linearisation = "the solve's Jacobian, " + std::to_string(lin.refinements) + " refinement iterations";
+    }
+    if (out.linearisation.empty()) {
+      const bool factorised = lin.factorise(R, x);
+      if (!factorised) return finish(lin.reason);
+      S = lin.forward(dFdp);
+      if (S.size() == 0 && dFdp.cols() > 0) return finish(lin.reason);
+      out.linearisation = reuse_note + "fresh Jacobian";
+    }
     out.jacobian_s = lin.jacobian_s;
     out.factorisation_s = lin.factorisation_s;
-    if (!factorised) return finish(lin.reason);
-    const Eigen::MatrixXd S = lin.forward(dFdp);
     out.solve_s = lin.solve_s;
-    if (S.size() == 0 && dFdp.cols() > 0) return finish(lin.reason);
     out.dx_dp = Eigen::MatrixXd::Constant(kVars * n, static_cast<Eigen::Index>(np), kNaN);
     for (size_t j = 0; j < np; ++j)
       if (col_of[j] >= 0) out.dx_dp.col(static_cast<Eigen::Index>(j)) = S.col(col_of[j]);
 
     // Outputs: directional differences of the diagnostics along each dx/dp.
+    const double t_res = now_s();
     Measurer measure(mesh, scene);
+    out.resampler_s = now_s() - t_res;
     std::vector<ProfilePoint> samples;
     const Measured m0 = measure(x, &samples);
     if (!std::isfinite(m0.angle)) return finish("the steady state has no angle of repose to differentiate");

@@ -23,6 +23,10 @@
 
 namespace drumcal {
 
+namespace coupled {
+class JacobianCache;
+}
+
 /// Scaled state step of the directional differences of the diagnostics (max_i |dx_i| / scale_i).
 constexpr double kStateStep = 1e-6;
 /// |d+ - d-| > kKinkTolerance * max(|d+|, |d-|) (and above the rounding floor) marks a kink.
@@ -52,13 +56,25 @@ struct CoupledSensitivities {
   std::vector<OutputDerivative> profile;  ///< the VALID profile samples, in profile order
   std::vector<double> profile_r_over_R;   ///< their r / R
   int kinks = 0;                         ///< outputs with a kink
+  /// How J was had: "fresh Jacobian", or "the solve's Jacobian, N refinement iterations" (the
+  /// factorised Jacobian of the last Newton iterate, refined on exact J(x) products), or the
+  /// reason a reuse fell back to a fresh one.
+  std::string linearisation;
   double wall_time_s = 0, dF_dp_s = 0, jacobian_s = 0, factorisation_s = 0, solve_s = 0, diagnostics_s = 0;
+  /// Building the grid's lattice resampling, once per grid and process (0 when it was cached:
+  /// every evaluation of a fit but the first).
+  double resampler_s = 0;
+  double setup_s = 0;  ///< the grid, the discretisation and the state vector
 };
 
 /// The derivatives at a steady state of `scene` (numerics.step = "coupled", algebraic Theta)
 /// given by its alpha_s and u_s (FlowField of the coupled route). keys: float scene keys.
 /// Never throws for a numerical failure (ok = false with the reason); InputError for a bad key.
+/// solve_jacobian: the steady solve's Jacobian cache (CoupledSteadyOutcome::jacobian), reused
+/// when it holds a steady factorisation (saving the fresh Jacobian: most of the cost); null or
+/// unusable: a fresh Jacobian.
 CoupledSensitivities coupled_sensitivities(const Scene& scene, const FlowField& steady,
-                                           const std::vector<std::string>& keys);
+                                           const std::vector<std::string>& keys,
+                                           coupled::JacobianCache* solve_jacobian = nullptr);
 
 }  // namespace drumcal

@@ -34,7 +34,7 @@ void add_times(CoupledStepReport& r, double jac, double lu) {
 
 /// Cold route: march at s = 0, continuation in s to 1. Returns false with rep.reason on failure.
 bool march_and_continue(const Scene& scene, const DrumMesh& mesh, Eigen::VectorXd& x, double& volume,
-                        CoupledStepReport& rep, bool progress) {
+                        CoupledStepReport& rep, bool progress, coupled::JacobianCache* last) {
   coupled::DiscretisationOptions o0;
   o0.wall_homotopy = 0.0;
   const coupled::Discretisation d0(scene, mesh, o0);
@@ -77,7 +77,10 @@ bool march_and_continue(const Scene& scene, const DrumMesh& mesh, Eigen::VectorX
   co.on_step = [&](double s, int steps) { cont_line.update(s, "wall homotopy, step " + std::to_string(steps)); };
   const coupled::ContinuationReport c = coupled::continue_in_parameter(
       [&](double s, Eigen::VectorXd& xs) {
-        const coupled::NewtonReport n = coupled_steady_newton(scene, mesh, volume, s, xs, 1);
+        // Newton (age 1: a fresh Jacobian at every iteration, so the cache changes nothing); the
+        // last solve, at s = 1, leaves its Jacobian for the sensitivities.
+        last->clear();
+        const coupled::NewtonReport n = coupled_steady_newton(scene, mesh, volume, s, xs, 1, last);
         rep.jacobian_evaluations += n.jacobian_evaluations;
         return n;
       },
@@ -98,7 +101,8 @@ bool march_and_continue(const Scene& scene, const DrumMesh& mesh, Eigen::VectorX
 }  // namespace
 
 coupled::NewtonReport coupled_steady_newton(const Scene& scene, const DrumMesh& mesh, double volume,
-                                            double wall_homotopy, Eigen::VectorXd& x, int jacobian_max_age) {
+                                            double wall_homotopy, Eigen::VectorXd& x, int jacobian_max_age,
+                                            coupled::JacobianCache* cache) {
   coupled::DiscretisationOptions o;
   o.wall_homotopy = wall_homotopy;
   const coupled::Discretisation d(scene, mesh, o);
@@ -106,7 +110,7 @@ coupled::NewtonReport coupled_steady_newton(const Scene& scene, const DrumMesh& 
   n.tol = kCoupledSteadyTol;
   n.jacobian_max_age = jacobian_max_age > 0 ? jacobian_max_age : scene.numerics.coupled_jacobian_reuse;
   n.max_iterations = n.jacobian_max_age > 1 ? 30 : 15;  // modified Newton converges linearly
-  return coupled::newton_solve(coupled::Residual(d, volume), x, n);
+  return coupled::newton_solve(coupled::Residual(d, volume), x, n, nullptr, cache);
 }
 
 Eigen::VectorXd coupled_cold_start(const Scene& scene, const coupled::Discretisation& d) {
@@ -131,6 +135,7 @@ CoupledSteadyOutcome solve_coupled_steady(const Scene& scene, const FlowField* i
   CoupledSteadyOutcome out;
   CoupledStepReport& rep = out.report;
   rep.attempted = true;
+  out.jacobian = std::make_shared<coupled::JacobianCache>();
   try {
     const DrumMesh mesh = DrumMesh::build(scene.drum.radius(), scene.numerics.cell_size_m);
     const int n = mesh.num_cells();
@@ -147,7 +152,7 @@ CoupledSteadyOutcome solve_coupled_steady(const Scene& scene, const FlowField* i
       }
       if (x.allFinite()) {
         volume = coupled::solids_volume(mesh, x);
-        const coupled::NewtonReport w = coupled_steady_newton(scene, mesh, volume, 1.0, x);
+        const coupled::NewtonReport w = coupled_steady_newton(scene, mesh, volume, 1.0, x, 0, out.jacobian.get());
         rep.newton_iterations += w.iterations;
         rep.jacobian_evaluations += w.jacobian_evaluations;
         add_times(rep, w.jacobian_s, w.factorisation_s);
@@ -162,7 +167,8 @@ CoupledSteadyOutcome solve_coupled_steady(const Scene& scene, const FlowField* i
     }
     if (!done) {
       rep.route = warm_note.empty() ? "march + wall continuation" : "warm Newton, then march + wall continuation";
-      done = march_and_continue(scene, mesh, x, volume, rep, progress);
+      out.jacobian->clear();
+      done = march_and_continue(scene, mesh, x, volume, rep, progress, out.jacobian.get());
       if (!done) rep.reason = warm_note + rep.reason;
     }
     if (done) {

@@ -9,6 +9,8 @@
 /// drum, backward-Euler marching to the steady state of the no-slip wall (wall homotopy s = 0),
 /// then natural-parameter continuation in s up to the scene's wall (s = 1), steady Newton at each s.
 /// A success is a state whose scaled steady residual at s = 1 is at most kCoupledSteadyTol.
+#include <memory>
+
 #include "core/flow_field.hpp"
 #include "coupled/newton.hpp"
 #include "core/simulation.hpp"
@@ -25,6 +27,9 @@ struct CoupledSteadyOutcome {
   /// Theta and mu_s the closures of the state.
   FlowField field;
   double mass_error_rel = 0.0;  ///< (V_s(state) - V_s(start)) / V_s(start)
+  /// The last steady solve's Jacobian cache (its factorised J at an iterate near the state), for
+  /// the steady sensitivities (coupled_sensitivities); may not hold a usable factorisation.
+  std::shared_ptr<coupled::JacobianCache> jacobian;
 };
 
 /// progress: progress lines on stderr for the cold route's march (decades of the steady residual
@@ -34,9 +39,10 @@ CoupledSteadyOutcome solve_coupled_steady(const Scene& scene, const FlowField* i
 /// Steady Newton on F(x; s), s the wall homotopy (coupled::DiscretisationOptions::wall_homotopy),
 /// from x in place, with the route's settings: tolerance kCoupledSteadyTol, 15 iterations (30
 /// with a reused Jacobian); jacobian_max_age: NewtonOptions::jacobian_max_age, 0 = the scene's
-/// numerics.coupled_jacobian_reuse.
+/// numerics.coupled_jacobian_reuse. cache: where the solve keeps its Jacobian (null: a local one).
 coupled::NewtonReport coupled_steady_newton(const Scene& scene, const DrumMesh& mesh, double volume,
-                                            double wall_homotopy, Eigen::VectorXd& x, int jacobian_max_age = 0);
+                                            double wall_homotopy, Eigen::VectorXd& x, int jacobian_max_age = 0,
+                                            coupled::JacobianCache* cache = nullptr);
 
 /// The cold start: the scene's initial bed (numerics.initial_bed) turning rigidly with the drum,
 /// as coupled unknowns (alpha_s, u_s per cell) on d's mesh.

@@ -31,6 +31,7 @@ nlohmann::json derivatives_json(const CoupledSensitivities& d) {
   j["method"] = "steady sensitivities: dx/dp = -J^-1 dF/dp (dF/dp and J by central differences of the coupled "
                 "residual), outputs by directional differences of the diagnostics along dx/dp";
   j["keys"] = d.keys;
+  j["linearisation"] = d.linearisation;
   j["key_status"] = d.key_status;
   j["key_step"] = d.key_step;
   auto row = [](const OutputDerivative& o) {
@@ -52,7 +53,8 @@ nlohmann::json derivatives_json(const CoupledSensitivities& d) {
     j["outputs_with_a_kink"] = d.kinks;
   }
   j["time_s"] = {{"total", d.wall_time_s}, {"dF_dp", d.dF_dp_s}, {"jacobian", d.jacobian_s},
-                 {"factorisation", d.factorisation_s}, {"solves", d.solve_s}, {"diagnostics", d.diagnostics_s}};
+                 {"factorisation", d.factorisation_s}, {"solves", d.solve_s}, {"diagnostics", d.diagnostics_s},
+                 {"setup", d.setup_s}, {"lattice_resampler_once_per_grid_and_process", d.resampler_s}};
   return j;
 }
 }  // namespace

@@ -160,7 +160,7 @@ RunResult run_steady(const Scene& scene, const RunOptions& options) {
                                             scene.operation.omega(), scene.diagnostics);
   if (!options.derivative_keys.empty())
     res.derivatives = std::make_shared<const CoupledSensitivities>(
-        coupled_sensitivities(scene, co.field, options.derivative_keys));
+        coupled_sensitivities(scene, co.field, options.derivative_keys, co.jacobian.get()));
   res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return res;
 }

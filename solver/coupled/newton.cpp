@@ -100,6 +100,7 @@ NewtonReport newton_solve(const Residual& R, Eigen::VectorXd& x, const NewtonOpt
       ok = cache.lu_.factorize(cache.matrix_);
       ++rep.factorisations;
       factorised = ok && !continuation;
+      cache.steady_factorised_ = ok && !continuation && be == nullptr;
     }
     const Eigen::VectorXd dx = ok ? cache.lu_.solve(-F) : Eigen::VectorXd();
     rep.factorisation_s += now_s() - t0;

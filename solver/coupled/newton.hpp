@@ -60,7 +60,16 @@ struct NewtonReport {
 class JacobianCache {
  public:
   /// Forget the Jacobian (after a failed solve, whose last Jacobian may be far from the next start).
-  void clear() { valid_ = false; }
+  void clear() {
+    valid_ = false;
+    steady_factorised_ = false;
+  }
+  /// Whether the LU holds a steady Jacobian (volume row set, no pseudo-time shift): that of the
+  /// last steady solve, at jacobian_state(). The steady sensitivities reuse it (sensitivity.hpp).
+  bool holds_steady_factorisation() const { return valid_ && steady_factorised_; }
+  const Eigen::VectorXd& jacobian_state() const { return x_J_; }
+  /// Solves with the factorised matrix (holds_steady_factorisation() first); empty if singular.
+  Eigen::VectorXd solve(const Eigen::VectorXd& b) { return lu_.solve(b); }
 
  private:
   friend NewtonReport newton_solve(const Residual&, Eigen::VectorXd&, const NewtonOptions&, const BackwardEulerTerms*,
@@ -72,6 +81,7 @@ class JacobianCache {
   Eigen::SparseMatrix<double> matrix_; ///< the matrix last factorised (KLU's contract: alive while solving)
   KluRefactorLU lu_;
   int age_ = 0;
+  bool steady_factorised_ = false;     ///< lu_ holds matrix_ of a steady solve without a pseudo-time shift
 };
 
 /// Solves F(x) = 0 (steady, be == nullptr, or one backward-Euler step) from x in place. cache:

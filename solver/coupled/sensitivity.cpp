@@ -66,7 +66,23 @@ ParameterDerivative residual_parameter_derivative(const Scene& scene, const Drum
   return out;
 }
 
+Eigen::VectorXd jacobian_times(const Residual& residual, const Eigen::VectorXd& x, const Eigen::VectorXd& v) {
+  const double vmax = v.cwiseQuotient(residual.unknown_scale()).lpNorm<Eigen::Infinity>();
+  if (!(vmax > 0)) return Eigen::VectorXd::Zero(x.size());
+  const double h = 1e-4 / vmax;
+  return (residual(x + h * v) - residual(x - h * v)) / (2 * h);
+}
+
+bool SteadyLinearisation::reuse(const Residual& residual, const Eigen::VectorXd& x, JacobianCache& cache) {
+  if (!cache.holds_steady_factorisation() || cache.jacobian_state().size() != x.size()) return false;
+  cache_ = &cache;
+  residual_ = &residual;
+  x_ = x;
+  return true;
+}
+
 bool SteadyLinearisation::factorise(const Residual& residual, const Eigen::VectorXd& x) {
+  cache_ = nullptr;
   double t0 = now_s();
   ColouredJacobian jac(residual);
   J_ = jac.evaluate(x);  // steady: row 0 is the volume row
@@ -81,6 +97,39 @@ bool SteadyLinearisation::factorise(const Residual& residual, const Eigen::Vecto
 Eigen::MatrixXd SteadyLinearisation::forward(const Eigen::MatrixXd& dF_dp) {
   const double t0 = now_s();
   Eigen::MatrixXd S(dF_dp.rows(), dF_dp.cols());
+  if (cache_) {
+    // Iterative refinement on the exact J(x) products with the LU of J(x_J) as the solver.
+    const Eigen::VectorXd rs = residual_->row_scale();
+    refinements = 0;
+    for (Eigen::Index j = 0; j < dF_dp.cols(); ++j) {
+      const Eigen::VectorXd b = -dF_dp.col(j);
+      const double bnorm = b.cwiseQuotient(rs).lpNorm<Eigen::Infinity>();
+      Eigen::VectorXd s = cache_->solve(b);
+      ++solves;
+      bool done = bnorm == 0.0;
+      for (int it = 0; s.size() == b.size() && !done && it < max_refinements; ++it) {
+        const Eigen::VectorXd r = b - jacobian_times(*residual_, x_, s);
+        if (r.cwiseQuotient(rs).lpNorm<Eigen::Infinity>() <= refine_tol * bnorm) {
+          done = true;
+          break;
+        }
+        const Eigen::VectorXd ds = cache_->solve(r);
+        ++solves;
+        ++refinements;
+        if (ds.size() != b.size()) break;
+        s += ds;
+      }
+      if (s.size() != b.size() || !done) {
+        reason = "the refinement on the reused Jacobian did not converge within " + std::to_string(max_refinements) +
+                 " iterations";
+        solve_s += now_s() - t0;
+        return {};
+      }
+      S.col(j) = s;
+    }
+    solve_s += now_s() - t0;
+    return S;
+  }
   for (Eigen::Index j = 0; j < dF_dp.cols(); ++j) {
     const Eigen::VectorXd col = lu_.solve(-dF_dp.col(j));
     ++solves;

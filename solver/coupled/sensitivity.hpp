@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "coupled/newton.hpp"
 #include "coupled/residual.hpp"
 #include "linear/klu_refactor_lu.hpp"
 #include "mesh/drum_mesh.hpp"
@@ -48,16 +49,33 @@ ParameterDerivative residual_parameter_derivative(const Scene& scene, const Drum
                                                   const Eigen::VectorXd& x, const std::string& key,
                                                   double relative_step = 1e-6);
 
-/// The steady Jacobian at x (fresh coloured differences, volume row exact) and its LU.
+/// J(x) v by a central difference of F along v, scaled step 1e-4: F's terms cancel to a small
+/// net force, so its rounding error falls as 1/step (the refinement below stalls at a relative
+/// residual of 1e-6, 1e-8, 1e-9 with steps 1e-6, 1e-4, 1e-3 on case 06 at 10 mm), while the
+/// truncation error grows as step^2.
+Eigen::VectorXd jacobian_times(const Residual& residual, const Eigen::VectorXd& x, const Eigen::VectorXd& v);
+
+/// The steady Jacobian at x and its LU: fresh (coloured differences, volume row exact), or the
+/// factorised Jacobian a steady Newton solve left in its cache, taken at an iterate x_J near x.
 class SteadyLinearisation {
  public:
-  /// false (reason set) when J is singular at x.
+  /// Fresh J(x) and its LU; false (reason set) when J is singular at x.
   bool factorise(const Residual& residual, const Eigen::VectorXd& x);
-  const Eigen::SparseMatrix<double>& jacobian() const { return J_; }
-  /// dx/dp = -J^-1 dF/dp, one back-substitution per column. Empty when a solve failed.
+  /// Reuses `cache` (holds_steady_factorisation()): forward() then solves J(x) S = -dF/dp by
+  /// iterative refinement, S <- S - J(x_J)^-1 (dF/dp + J(x) S) with J(x) S by jacobian_times, until
+  /// the scaled residual of every column is below refine_tol (at most max_refinements). false
+  /// when the cache holds no steady factorisation of this size.
+  bool reuse(const Residual& residual, const Eigen::VectorXd& x, JacobianCache& cache);
+  /// dx/dp = -J^-1 dF/dp, one back-substitution per column (and per refinement with reuse()).
+  /// Empty when a solve failed or the refinement did not converge (reason set).
   Eigen::MatrixXd forward(const Eigen::MatrixXd& dF_dp);
+  bool reused() const { return cache_ != nullptr; }
+  int refinements = 0;  ///< refinement iterations of the last forward() with reuse()
+  double refine_tol = 1e-7;  ///< relative, in the row-scaled max norm (jacobian_times' floor is about 1e-8)
+  int max_refinements = 30;
   /// dg/dp = -(J^-T dg/dx)^T dF/dp for the outputs whose gradients dg/dx are the columns of
-  /// dg_dx (one transposed solve per output); rows: outputs, columns: parameters.
+  /// dg_dx (one transposed solve per output); rows: outputs, columns: parameters. After
+  /// factorise() only (the reused LU is that of J(x_J)).
   Eigen::MatrixXd adjoint(const Eigen::MatrixXd& dg_dx, const Eigen::MatrixXd& dF_dp);
   double jacobian_s = 0, factorisation_s = 0, solve_s = 0;
   int solves = 0;
@@ -66,6 +84,9 @@ class SteadyLinearisation {
  private:
   Eigen::SparseMatrix<double> J_;
   KluRefactorLU lu_;
+  JacobianCache* cache_ = nullptr;
+  const Residual* residual_ = nullptr;
+  Eigen::VectorXd x_;
 };
 
 }  // namespace drumcal::coupled

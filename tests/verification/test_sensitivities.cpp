@@ -10,6 +10,7 @@
 //    diagnostics of those re-solved states; relative error below 1e-2 (of the output's largest
 //    derivative over the keys, for the profile of its largest sample);
 //  - the adjoint gives the forward sensitivities' numbers for linear functionals of the state;
+//  - reusing a warm solve's factorised Jacobian with iterative refinement gives the fresh one's;
 //  - a key that is not in the coupled residual is reported as such, with NaN, never a zero.
 #include <gtest/gtest.h>
 
@@ -222,4 +223,41 @@ TEST(Sensitivities, OneSidedStencilAtTheEndOfAKeysRangeAgreesWithTheCentralOne) 
   EXPECT_GT(central.dF_dp.lpNorm<Eigen::Infinity>(), 0.0);
   EXPECT_THROW(coupled::residual_parameter_derivative(sc, s.mesh, s.volume, s.x, "numerics.step"), InputError);
   EXPECT_THROW(coupled::residual_parameter_derivative(sc, s.mesh, s.volume, s.x, "wall.no_such_key"), InputError);
+}
+
+TEST(Sensitivities, ReusingTheSolvesJacobianGivesTheFreshJacobiansAnswer) {
+  // A warm Newton solve after k_hi x 1.01 leaves its factorised Jacobian (taken at an earlier
+  // iterate); the refinement on exact J(x) products reaches the fresh Jacobian's sensitivities.
+  const Solved& s = solved();
+  Scene sc = s.scene;
+  apply_parameter(sc, "models.friction.k_hi", 1.01 * file_value(s.scene, "models.friction.k_hi"), "test");
+  Eigen::VectorXd x = s.x;
+  coupled::JacobianCache cache;
+  const coupled::NewtonReport n = coupled_steady_newton(sc, s.mesh, s.volume, 1.0, x, 0, &cache);
+  ASSERT_TRUE(n.converged) << n.reason;
+  ASSERT_TRUE(cache.holds_steady_factorisation());
+  EXPECT_GT((cache.jacobian_state() - x).lpNorm<Eigen::Infinity>(), 0.0);  // J is not at the state
+  FlowField f;
+  f.resize(s.mesh.num_cells());
+  for (int c = 0; c < s.mesh.num_cells(); ++c) {
+    f.alpha_s[c] = x[kVars * c];
+    f.us_x[c] = x[kVars * c + 1];
+    f.us_y[c] = x[kVars * c + 2];
+  }
+  const CoupledSensitivities fresh = coupled_sensitivities(sc, f, kKeys);
+  const CoupledSensitivities reused = coupled_sensitivities(sc, f, kKeys, &cache);
+  ASSERT_TRUE(fresh.ok && reused.ok) << fresh.reason << reused.reason;
+  EXPECT_EQ(fresh.linearisation, "fresh Jacobian");
+  EXPECT_EQ(reused.linearisation.rfind("the solve's Jacobian, ", 0), 0u) << reused.linearisation;
+  const double err = (fresh.dx_dp - reused.dx_dp).cwiseAbs().maxCoeff() / fresh.dx_dp.cwiseAbs().maxCoeff();
+  double angle_err = 0;
+  for (size_t j = 0; j < kKeys.size(); ++j)
+    angle_err = std::max(angle_err, std::abs(fresh.angle.d[j] - reused.angle.d[j]) / std::abs(fresh.angle.d[j]));
+  std::printf("[sensitivities] reused Jacobian (%s, %d Newton iterations of the solve): state difference %.2e, "
+              "angle %.2e; time %.3f s against %.3f s fresh\n",
+              reused.linearisation.c_str(), n.iterations, err, angle_err, reused.wall_time_s, fresh.wall_time_s);
+  // Both routes difference F with relative steps of 1e-6 (the fresh Jacobian's columns) and 1e-4
+  // (the refinement's J(x) products); each is within about 1e-6 of re-solved states (first test).
+  EXPECT_LT(err, 1e-5);
+  EXPECT_LT(angle_err, 1e-5);
 }
