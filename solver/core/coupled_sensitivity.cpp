@@ -88,40 +88,32 @@ class Measurer {
   std::shared_ptr<const LatticeResampler> lattice_;
 };
 
-/// Directional derivative of one output from its values at x - e v, x, x + e v (small step) and,
-/// when asked, x -/+ E v (the kink step). Returns the derivative per unit of the direction's
-/// parameter and sets *kink (with a note) where the one-sided differences disagree.
-struct OneOutput {
-  double gm, g0, gp;
-};
-/// Whether the small-step differences show a smooth output: defined on both sides, one-sided
-/// differences within kKinkTolerance, or a second difference at the rounding floor.
-bool smooth(const OneOutput& s, double e) {
-  if (!(std::isfinite(s.gm) && std::isfinite(s.g0) && std::isfinite(s.gp))) return false;
-  const double dp = (s.gp - s.g0) / e, dm = (s.g0 - s.gm) / e;
-  const double second = std::abs(s.gp - 2 * s.g0 + s.gm);
+}  // namespace
+
+bool output_is_smooth(const OutputSamples& s, double e) {
+  if (!(std::isfinite(s.minus) && std::isfinite(s.centre) && std::isfinite(s.plus))) return false;
+  const double dp = (s.plus - s.centre) / e, dm = (s.centre - s.minus) / e;
+  const double second = std::abs(s.plus - 2 * s.centre + s.minus);
   return !(std::abs(dp - dm) > kKinkTolerance * std::max(std::abs(dp), std::abs(dm)) &&
-           second > 1e-12 * (1.0 + std::abs(s.g0)));
+           second > 1e-12 * (1.0 + std::abs(s.centre)));
 }
 
-double directional(const OneOutput& s, double e, const std::optional<OneOutput>& big, double E, bool* kink,
-                   std::string* note) {
-  if (smooth(s, e)) return (s.gp - s.gm) / (2 * e);
+double output_derivative(const OutputSamples& s, double e, const std::optional<OutputSamples>& big, double E,
+                         bool* kink, std::string* note) {
+  if (output_is_smooth(s, e)) return (s.plus - s.minus) / (2 * e);
   *kink = true;
-  if (std::isfinite(s.gm) && std::isfinite(s.g0) && std::isfinite(s.gp))
-    *note = "one-sided differences " + format_significant((s.g0 - s.gm) / e, 4) + " and " +
-            format_significant((s.gp - s.g0) / e, 4);
+  if (std::isfinite(s.minus) && std::isfinite(s.centre) && std::isfinite(s.plus))
+    *note = "one-sided differences " + format_significant((s.centre - s.minus) / e, 4) + " and " +
+            format_significant((s.plus - s.centre) / e, 4);
   else
     *note = "the output is not defined on both sides of the state";
-  if (big && std::isfinite(big->gm) && std::isfinite(big->gp)) {
-    *note += "; local difference over a scaled state step of " + format_significant(kKinkStateStep, 2);
-    return (big->gp - big->gm) / (2 * E);
+  if (big && std::isfinite(big->minus) && std::isfinite(big->plus)) {
+    *note += "; local difference over a scaled state step of " + format_significant(E, 2);
+    return (big->plus - big->minus) / (2 * E);
   }
   *note += "; no local difference either";
   return kNaN;
 }
-
-}  // namespace
 
 // Over 60 lines: the steps share the state, the factorisation and the measured outputs.
 CoupledSensitivities coupled_sensitivities(const Scene& scene, const FlowField& steady,
@@ -232,18 +224,18 @@ CoupledSensitivities coupled_sensitivities(const Scene& scene, const FlowField& 
       const Measured mp = measure(x + e * v), mm = measure(x - e * v);
       std::optional<Measured> bp, bm;  // the kink step, measured when an output needs it
       auto one = [&](OutputDerivative& od, auto get) {
-        const OneOutput s{get(mm), get(m0), get(mp)};
+        const OutputSamples s{get(mm), get(m0), get(mp)};
         bool kink = false;
         std::string note;
-        std::optional<OneOutput> big;
-        if (!smooth(s, e)) {  // the kink step is measured only where an output needs it
+        std::optional<OutputSamples> big;
+        if (!output_is_smooth(s, e)) {  // the kink step is measured only where an output needs it
           if (!bp) {
             bp = measure(x + E * v);
             bm = measure(x - E * v);
           }
-          big = OneOutput{get(*bm), s.g0, get(*bp)};
+          big = OutputSamples{get(*bm), s.centre, get(*bp)};
         }
-        od.d[j] = directional(s, e, big, E, &kink, &note);
+        od.d[j] = output_derivative(s, e, big, E, &kink, &note);
         if (kink) {
           if (!od.kink) ++out.kinks;
           od.kink = true;

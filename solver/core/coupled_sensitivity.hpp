@@ -15,6 +15,7 @@
 ///    a profile sample at the validity threshold): the output says so and its derivative is a
 ///    local central difference over kKinkStateStep instead, for that output alone.
 #include <Eigen/Dense>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -33,6 +34,20 @@ constexpr double kStateStep = 1e-6;
 constexpr double kKinkTolerance = 1e-2;
 /// The scaled state step of the local difference at a kink.
 constexpr double kKinkStateStep = 1e-3;
+
+/// One output's values at x - e v, x and x + e v along a state direction v.
+struct OutputSamples {
+  double minus = 0, centre = 0, plus = 0;
+};
+/// Smooth at this step: defined on both sides, and the one-sided differences within
+/// kKinkTolerance of each other (or a second difference at the rounding floor, 1e-12 (1 + |g|)).
+bool output_is_smooth(const OutputSamples& small, double e);
+/// The directional derivative from the samples at step e: their central difference where
+/// output_is_smooth; else *kink = true, a note with the one-sided values, and the central
+/// difference of `big` (the samples at the kink step E) when both its sides are defined, NaN
+/// otherwise.
+double output_derivative(const OutputSamples& small, double e, const std::optional<OutputSamples>& big, double E,
+                         bool* kink, std::string* note);
 
 /// d(output)/d(key) per file unit of each key, one entry per key.
 struct OutputDerivative {

@@ -293,6 +293,10 @@ TEST(InverseFit, ExactDerivativesGiveTheCentralJacobianAndFewerPoints) {
   EXPECT_EQ(rc.exact_jacobians, 0);
   EXPECT_LT(re.points, rc.points);
   EXPECT_EQ(re.ident.jacobian_method, "exact");
+  // The central-difference analysis beside the exact one, at the optimum.
+  ASSERT_TRUE(re.ident_central.ok);
+  EXPECT_LT(re.jacobian_exact_vs_central, 1e-4);
+  EXPECT_FALSE(rc.ident_central.ok);
   std::printf("[rosenbrock exact vs central] points %ld vs %ld, x = (%.6f, %.6f)\n", re.points, rc.points, re.x[0],
               re.x[1]);
 }

@@ -14,8 +14,12 @@
 //  - a key that is not in the coupled residual is reported as such, with NaN, never a zero.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdio>
+#include <fstream>
+#include <functional>
 #include <memory>
 #include <random>
 
@@ -33,7 +37,8 @@ using coupled::kVars;
 
 namespace {
 
-const std::vector<std::string> kKeys = {"models.friction.k_lo", "models.friction.k_hi", "wall.specularity",
+const std::vector<std::string> kKeys = {"models.friction.k_lo",    "models.friction.k_hi",
+                                        "models.friction.alpha_split", "wall.specularity",
                                         "wall.friction_angle_deg", "particles.restitution"};
 
 struct Solved {
@@ -61,18 +66,47 @@ Eigen::VectorXd to_x(const FlowField& f) {
   return x;
 }
 
+/// The cold solve (10 s) once per test process, and once per suite run through a state file in
+/// the test temp folder (each test of the suite is its own process): a loaded state is used only
+/// if it is still a steady state of the scene to kCoupledSteadyTol; else it is solved again.
 const Solved& solved() {
   static std::unique_ptr<Solved> s;
-  if (!s) {
-    Scene scene = case06();
+  if (s) return *s;
+  Scene scene = case06();
+  DrumMesh mesh = DrumMesh::build(scene.drum.radius(), scene.numerics.cell_size_m);
+  const std::string file = ::testing::TempDir() + "drumcal_sensitivities_case06_10mm_" +
+                           std::to_string(std::hash<std::string>{}(scene_to_toml(scene))) + ".bin";
+  Eigen::VectorXd x(kVars * mesh.num_cells());
+  bool loaded = false;
+  if (std::ifstream in{file, std::ios::binary}) {
+    in.read(reinterpret_cast<char*>(x.data()), static_cast<std::streamsize>(x.size() * sizeof(double)));
+    if (in.gcount() == static_cast<std::streamsize>(x.size() * sizeof(double)) && x.allFinite()) {
+      const coupled::Discretisation d(scene, mesh);
+      const coupled::Residual R(d, coupled::solids_volume(mesh, x));
+      loaded = (R(x).array() / R.row_scale().array()).abs().maxCoeff() <= kCoupledSteadyTol;
+    }
+  }
+  if (!loaded) {
     const CoupledSteadyOutcome o = solve_coupled_steady(scene, nullptr);
     EXPECT_TRUE(o.report.converged) << o.report.reason;
-    DrumMesh mesh = DrumMesh::build(scene.drum.radius(), scene.numerics.cell_size_m);
-    Eigen::VectorXd x = to_x(o.field);
-    const double volume = coupled::solids_volume(mesh, x);
-    s = std::make_unique<Solved>(Solved{scene, std::move(mesh), x, volume, o.field});
+    x = to_x(o.field);
     std::printf("[sensitivities] cold solve: %s, %.2f s\n", o.report.route.c_str(), o.report.wall_time_s);
+    const std::string tmp = file + ".tmp" + std::to_string(::getpid());
+    {
+      std::ofstream out(tmp, std::ios::binary);
+      out.write(reinterpret_cast<const char*>(x.data()), static_cast<std::streamsize>(x.size() * sizeof(double)));
+    }
+    std::rename(tmp.c_str(), file.c_str());
   }
+  FlowField field;
+  field.resize(mesh.num_cells());
+  for (int c = 0; c < mesh.num_cells(); ++c) {
+    field.alpha_s[c] = x[kVars * c];
+    field.us_x[c] = x[kVars * c + 1];
+    field.us_y[c] = x[kVars * c + 2];
+  }
+  const double volume = coupled::solids_volume(mesh, x);
+  s = std::make_unique<Solved>(Solved{scene, std::move(mesh), x, volume, field});
   return *s;
 }
 
@@ -174,6 +208,7 @@ TEST(Sensitivities, AdjointGivesTheForwardSensitivitiesOfLinearFunctionals) {
   ASSERT_TRUE(lin.factorise(R, s.x)) << lin.reason;
   const Eigen::MatrixXd S = lin.forward(dFdp);
   ASSERT_EQ(S.cols(), dFdp.cols());
+  const double forward_s = lin.solve_s;
   // Three functionals g = c^T x: random weights, the mean tangential velocity, one cell's alpha.
   Eigen::MatrixXd C = Eigen::MatrixXd::Zero(s.x.size(), 3);
   std::mt19937 gen(7);
@@ -188,23 +223,75 @@ TEST(Sensitivities, AdjointGivesTheForwardSensitivitiesOfLinearFunctionals) {
   const Eigen::MatrixXd forward = C.transpose() * S;
   const Eigen::MatrixXd adjoint = lin.adjoint(C, dFdp);
   ASSERT_EQ(adjoint.rows(), 3);
+  const double adjoint_s = lin.solve_s - forward_s;
   const double err = (forward - adjoint).cwiseAbs().maxCoeff() / forward.cwiseAbs().maxCoeff();
-  std::printf("[sensitivities] adjoint against forward: relative difference %.2e\n", err);
+  std::printf("[sensitivities] adjoint against forward: relative difference %.2e; %ld keys by forward solves "
+              "%.2e s, 3 functionals by adjoint solves %.2e s (the LU %.3f s and J %.3f s shared)\n",
+              err, static_cast<long>(dFdp.cols()), forward_s, adjoint_s, lin.factorisation_s, lin.jacobian_s);
   EXPECT_LT(err, 1e-8);
 }
 
 TEST(Sensitivities, KeysOutsideTheCoupledResidualAreReportedNeverZero) {
   const Solved& s = solved();
-  const CoupledSensitivities cs =
-      coupled_sensitivities(s.scene, s.field, {"gas.viscosity_pas", "drum.fill_fraction", "wall.specularity"});
+  // wall.restitution enters only the wall's granular-temperature flux, which the algebraic Theta
+  // of the coupled residual does not have: the state re-solved at +1 % is the one re-solved at 0.9.
+  const CoupledSensitivities cs = coupled_sensitivities(
+      s.scene, s.field, {"gas.viscosity_pas", "drum.fill_fraction", "wall.specularity", "wall.restitution"});
   ASSERT_TRUE(cs.ok) << cs.reason;
   EXPECT_EQ(cs.key_status[0], "not in the coupled residual: no derivative");
+  EXPECT_EQ(cs.key_status[3], "not in the coupled residual: no derivative");
+  EXPECT_TRUE(std::isnan(cs.angle.d[3]));
+  EXPECT_EQ((resolve(s, "wall.restitution", 0.909) - resolve(s, "wall.restitution", 0.9)).lpNorm<Eigen::Infinity>(),
+            0.0);
   EXPECT_EQ(cs.key_status[1], "changes the grid or the solids volume: no derivative");
   EXPECT_EQ(cs.key_status[2], "ok");
   EXPECT_TRUE(std::isnan(cs.angle.d[0]));
   EXPECT_TRUE(std::isnan(cs.angle.d[1]));
   EXPECT_TRUE(std::isfinite(cs.angle.d[2]));
   EXPECT_TRUE(std::isnan(cs.dx_dp(0, 0)));
+}
+
+TEST(Sensitivities, KinksAreDetectedAndTakeTheLocalDifference) {
+  // Known answers: g = t^2 + 3 t (smooth), g = |t| (a kink at 0), g undefined for t < 0.
+  const double e = 1e-6, E = 1e-3;
+  bool kink = false;
+  std::string note;
+  auto samples = [](auto g, double h) { return OutputSamples{g(-h), g(0.0), g(h)}; };
+  const auto smooth_g = [](double t) { return t * t + 3 * t; };
+  EXPECT_NEAR(output_derivative(samples(smooth_g, e), e, std::nullopt, E, &kink, &note), 3.0, 1e-8);
+  EXPECT_FALSE(kink);
+  const auto abs_g = [](double t) { return std::abs(t - 2e-4); };  // the kink inside the big step only
+  EXPECT_NEAR(output_derivative(samples(abs_g, e), e, samples(abs_g, E), E, &kink, &note), -1.0, 1e-8);
+  EXPECT_FALSE(kink);  // at the small step the kink is out of reach: smooth there
+  const auto kinked = [](double t) { return std::abs(t) + 0.5 * t; };
+  const double d = output_derivative(samples(kinked, e), e, samples(kinked, E), E, &kink, &note);
+  EXPECT_TRUE(kink);
+  EXPECT_NEAR(d, 0.5, 1e-8);  // the local central difference over E: (|E| + 0.5 E - |E| + 0.5 E) / 2E
+  EXPECT_NE(note.find("one-sided differences -0.5 and 1.5"), std::string::npos) << note;
+  kink = false;
+  const auto half = [](double t) { return t < 0 ? NAN : t; };
+  EXPECT_TRUE(std::isnan(output_derivative(samples(half, e), e, samples(half, E), E, &kink, &note)));
+  EXPECT_TRUE(kink);
+  EXPECT_NE(note.find("not defined on both sides"), std::string::npos) << note;
+  // The rounding floor: a second difference below 1e-12 (1 + |g|) is not a kink.
+  EXPECT_TRUE(output_is_smooth(OutputSamples{30.0, 30.0 + 1e-12, 30.0}, e));
+}
+
+TEST(Sensitivities, MuIKeysEnterTheCoupledResidual) {
+  // mu(I)'s keys have dF/dp at any state (the coupled route reaches no steady state with mu_i on
+  // this scene yet: its wall continuation stalls at s = 0.64, so there is no state derivative to
+  // check against re-solved states).
+  const Solved& s = solved();
+  Scene sc = s.scene;
+  apply_override(sc, "models.friction.model", "mu_i", "test");
+  for (const char* k : {"models.friction.mu_s", "models.friction.mu_2", "models.friction.I_0"}) {
+    const auto pd = coupled::residual_parameter_derivative(sc, s.mesh, s.volume, s.x, k);
+    EXPECT_EQ(pd.status, "ok") << k;
+    EXPECT_GT(pd.dF_dp.lpNorm<Eigen::Infinity>(), 0.0) << k;
+  }
+  // and the proposed model's k_lo does not enter F under mu_i: reported, not zero.
+  EXPECT_EQ(coupled::residual_parameter_derivative(sc, s.mesh, s.volume, s.x, "models.friction.k_lo").status,
+            "not in F");
 }
 
 TEST(Sensitivities, OneSidedStencilAtTheEndOfAKeysRangeAgreesWithTheCentralOne) {
