@@ -58,7 +58,7 @@ void register_run(CLI::App& app) {
       const KeyInfo* ki = find_key(k);
       if (!ki) throw InputError("--derivatives: '" + k + "' is not a scene key (" + key_hint(k) + ")");
       if (ki->type != KeyType::kFloat)
-        throw InputError("--derivatives: '" + k + "' is a " + ki->type_name() + " key; derivatives need a float key");
+        throw InputError("--derivatives: '" + k + "' is of type " + ki->type_name() + "; derivatives need a float key");
     }
     const std::string out =
         o->out.empty() ? "out/" + std::filesystem::path(o->scene).stem().string() : o->out;

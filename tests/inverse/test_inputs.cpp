@@ -216,6 +216,23 @@ TEST(InverseInputs, FitSpecParsesAndValidates) {
   EXPECT_NE(e.find("optimizer.bounds_line_search"), std::string::npos) << e;
   EXPECT_NE(e.find("true or false"), std::string::npos) << e;
 
+  // optimizer.derivatives: central (default) or exact; initial_trust_region_radius > 0.
+  EXPECT_EQ(s.optimizer.derivatives, "central");
+  EXPECT_DOUBLE_EQ(s.optimizer.initial_trust_region_radius, 1e4);
+  e = bad("fd_step = 0.02", "fd_step = 0.02\nderivatives = \"analytic\"");
+  EXPECT_NE(e.find("optimizer.derivatives"), std::string::npos) << e;
+  EXPECT_NE(e.find("(allowed: central, exact)"), std::string::npos) << e;
+  e = bad("fd_step = 0.02", "fd_step = 0.02\ninitial_trust_region_radius = 0");
+  EXPECT_NE(e.find("optimizer.initial_trust_region_radius"), std::string::npos) << e;
+  EXPECT_NE(e.find("is outside (0, "), std::string::npos) << e;
+  {
+    std::string u = kSpecOk;
+    u.replace(u.find("fd_step = 0.02"), 14, "fd_step = 0.02\nderivatives = \"exact\"\ninitial_trust_region_radius = 0.5");
+    const FitSpec x = parse_fit_spec(u, "f.toml", ".");
+    EXPECT_EQ(x.optimizer.derivatives, "exact");
+    EXPECT_DOUBLE_EQ(x.optimizer.initial_trust_region_radius, 0.5);
+  }
+
   EXPECT_DOUBLE_EQ(s.optimizer.max_wall_time_s, 0.0);  // no wall-time budget unless asked
   std::string t = kSpecOk;
   t.replace(t.find("fd_step = 0.02"), 14, "fd_step = 0.02\nmax_wall_time_s = 3600");

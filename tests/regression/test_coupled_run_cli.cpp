@@ -5,6 +5,7 @@
 // wall friction angle takes steady Newton only. Bad input: exit status 2 naming the key.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -55,8 +56,9 @@ TEST(CoupledRunCli, ColdRunIsSteadyAndAWarmStartTakesNewtonOnly) {
   EXPECT_LT(cs["jacobian_evaluations"].get<long>(), cs["newton_iterations"].get<long>());
   EXPECT_TRUE(fs::exists(cold / "state.json"));
 
-  const auto rw = run_cli(kCoupled + " --set wall.friction_angle_deg=31.5 --from " + cold.string() + " --out " +
-                              warm.string(), dir);
+  const auto rw = run_cli(kCoupled + " --set wall.friction_angle_deg=31.5 --from " + cold.string() +
+                              " --derivatives models.friction.k_lo,wall.friction_angle_deg --derivatives gas.viscosity_pas"
+                              " --out " + warm.string(), dir);
   ASSERT_EQ(rw.status, 0) << rw.err;
   const nlohmann::json w = result_of(warm);
   std::printf("[coupled run] warm after wall.friction_angle_deg 30 -> 31.5: %s\n",
@@ -72,6 +74,21 @@ TEST(CoupledRunCli, ColdRunIsSteadyAndAWarmStartTakesNewtonOnly) {
   const double da = w["angle_of_repose_deg"].get<double>() - c["angle_of_repose_deg"].get<double>();
   EXPECT_GT(std::abs(da), 0.0);
   EXPECT_LT(std::abs(da), 1.0);
+  // --derivatives (comma-separated and repeated): the steady sensitivities in result.json, the
+  // solve's Jacobian reused; a key outside the coupled residual has null entries and says so.
+  const nlohmann::json& d = w["derivatives"];
+  ASSERT_TRUE(d["ok"].get<bool>()) << d.dump(1);
+  EXPECT_EQ(d["keys"], nlohmann::json({"models.friction.k_lo", "wall.friction_angle_deg", "gas.viscosity_pas"}));
+  EXPECT_EQ(d["key_status"][2], "not in the coupled residual: no derivative");
+  EXPECT_EQ(d["linearisation"].get<std::string>().rfind("the solve's Jacobian", 0), 0u) << d["linearisation"];
+  const nlohmann::json& da_dp = d["angle_of_repose_deg"]["d_by_key"];
+  EXPECT_GT(da_dp[0].get<double>(), 0.0);  // a larger k_lo lifts the bed (24 deg/s at 30 deg)
+  EXPECT_TRUE(da_dp[2].is_null());
+  // d angle / d delta against the two runs' difference: the secant over 1.5 deg, within 20 %.
+  EXPECT_NEAR(da_dp[1].get<double>(), da / 1.5, 0.2 * std::abs(da / 1.5));
+  EXPECT_EQ(d["profile_u_t"].size(), w["profile"].size() - std::count_if(w["profile"].begin(), w["profile"].end(),
+                                                                      [](const nlohmann::json& p) { return !p["valid"].get<bool>(); }));
+  EXPECT_NE(rw.out.find("derivatives ("), std::string::npos) << rw.out;
   fs::remove_all(dir);
 }
 
@@ -100,6 +117,27 @@ TEST(CoupledRunCli, CoupledStepInTransientModeExitsTwo) {
   EXPECT_NE(r.err.find("key 'numerics.step'"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("needs numerics.mode = \"steady\""), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir / "out"));
+  fs::remove_all(dir);
+}
+
+TEST(CoupledRunCli, DerivativesOfANonFloatKeyOrOfATransientRun) {
+  const fs::path dir = temp_dir("coupled_run", "derivatives");
+  auto r = run_cli(kCoupled + " --derivatives numerics.step --out " + (dir / "a").string(), dir);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("--derivatives: 'numerics.step' is of type enum; derivatives need a float key"), std::string::npos) << r.err;
+  r = run_cli(kCoupled + " --derivatives models.friction.kk_lo --out " + (dir / "a").string(), dir);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("did you mean 'models.friction.k_lo'"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "a"));
+  // A transient run has no derivatives and says why in result.json.
+  r = run_cli(" run experiments/study/case06.toml --quiet --set numerics.cell_size_m=0.02 --set numerics.revolutions=0.05"
+              " --set numerics.average_revolutions=0.05 --set outputs.png=false --set outputs.vtk=false"
+              " --derivatives wall.specularity --out " + (dir / "t").string(), dir);
+  ASSERT_TRUE(fs::exists(dir / "t" / "result.json")) << r.err;
+  const nlohmann::json d = result_of(dir / "t")["derivatives"];
+  EXPECT_FALSE(d["ok"].get<bool>());
+  EXPECT_NE(d["reason"].get<std::string>().find("exact derivatives need a coupled steady state"), std::string::npos)
+      << d.dump(1);
   fs::remove_all(dir);
 }
 
