@@ -346,7 +346,7 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
 
   // [fidelity]
   if (const toml::table* f = optional_toml_table(root, "fidelity", file)) {
-    check_toml_keys(*f, {"name", "overrides", "cold_overrides", "warm_starts"}, file, "fidelity.");
+    check_toml_keys(*f, {"name", "overrides", "cold_overrides", "warm_starts", "coupled_fallback"}, file, "fidelity.");
     if (auto n = f->get("name")) s.fidelity.name = string(n, file, "fidelity.name");
     if (auto n = f->get("overrides")) s.fidelity.overrides = override_list(n, file, "fidelity.overrides");
     if (auto n = f->get("cold_overrides"))
@@ -355,6 +355,11 @@ FitSpec parse_fit_spec(const std::string& text, const std::string& file,
       auto v = n->value_exact<bool>();  // value<bool>() would read 0 and 1 as false and true
       if (!v) throw_input_error(file, toml_line(n), "fidelity.warm_starts", "must be true or false");
       s.warm_starts = *v;
+    }
+    if (auto n = f->get("coupled_fallback")) {
+      auto v = n->value_exact<bool>();
+      if (!v) throw_input_error(file, toml_line(n), "fidelity.coupled_fallback", "must be true or false");
+      s.fidelity.coupled_fallback = *v;
     }
   }
   return s;

@@ -42,6 +42,9 @@
 ///                                            # starts cold (no earlier solution to warm-start from)
 ///     warm_starts = true                     # false: every case starts cold (reproducible
 ///                                            # outputs independent of the evaluation order)
+///     coupled_fallback = true                # false: a case the coupled steady step cannot
+///                                            # reach fails instead of running the segregated
+///                                            # step (Fidelity::coupled_fallback)
 ///
 /// Errors are drumcal::InputError naming file, line, key and the allowed range.
 #include <string>

@@ -131,6 +131,17 @@ RunResult run_steady(const Scene& scene, const RunOptions& options) {
   if (step_kinds().get(scene.numerics.step) != StepKind::kCoupled) return run_steady_segregated(scene, options);
   const auto t_start = std::chrono::steady_clock::now();
   const CoupledSteadyOutcome co = solve_coupled_steady(scene, options.initial, options.progress);
+  if (!co.report.converged && !options.coupled_fallback) {
+    RunResult res;
+    res.ok = false;
+    res.mode = "steady";
+    res.reason = "coupled step failed (" + co.report.reason + "; " + coupled_summary(co.report) +
+                 "); no fallback to the segregated step (coupled_fallback = false)";
+    res.mode_reason = res.reason;
+    res.coupled = co.report;
+    res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+    return res;
+  }
   if (!co.report.converged) {
     // A study containing a case the coupled step cannot reach goes on with the segregated step.
     RunResult res = run_steady_segregated(scene, options);

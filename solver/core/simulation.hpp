@@ -68,6 +68,9 @@ struct RunOptions {
   /// Scene keys (float) whose derivatives of the outputs are wanted: computed at a coupled steady
   /// state (numerics.mode = "steady", numerics.step = "coupled"); other runs have none.
   std::vector<std::string> derivative_keys;
+  /// numerics.step = "coupled" in the steady mode: where the coupled step fails, fall back to the
+  /// segregated steady mode (true) or fail the run with the coupled step's reason (false).
+  bool coupled_fallback = true;
 };
 
 /// Why a run asked for derivatives has none usable: empty when r.derivatives is ok.

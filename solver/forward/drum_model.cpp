@@ -65,6 +65,7 @@ class DrumModel final : public ForwardModel {
     for (const auto& [k, v] : c.parameters) apply_parameter(s, k, v, "parameter point");
     RunOptions ro;
     ro.derivative_keys = c.derivative_keys;
+    ro.coupled_fallback = f.coupled_fallback;
     if (c.warm_start && c.warm_start->cell_size_m == s.numerics.cell_size_m &&
         c.warm_start->radius_m == s.drum.radius())
       ro.initial = &c.warm_start->field;

@@ -38,6 +38,11 @@ struct Fidelity {
   std::string name = "default";
   std::vector<std::pair<std::string, std::string>> overrides;
   std::vector<std::pair<std::string, std::string>> cold_overrides;
+  /// The drum model with numerics.step = "coupled": where the coupled step finds no steady state,
+  /// true runs the segregated steady mode (and its transient fallback) instead, as `drumcal run`
+  /// does; false makes the case fail with the coupled step's reason, so that a fit never mixes
+  /// the two routes' results (another model: gas phase in, no steady state).
+  bool coupled_fallback = true;
 };
 
 struct Case {

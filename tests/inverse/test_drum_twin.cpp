@@ -53,6 +53,39 @@ TEST(InverseDrumTwin, FidelityWarmStartsKeyIsReadAndChecked) {
   }
 }
 
+TEST(InverseDrumTwin, CoupledFallbackOffFailsTheCaseInsteadOfMixingInTheSegregatedRoute) {
+  const std::string head = kMinimalSpec;
+  EXPECT_TRUE(inverse::parse_fit_spec(head, "f.toml", ".").fidelity.coupled_fallback);  // default
+  EXPECT_FALSE(
+      inverse::parse_fit_spec(head + "[fidelity]\ncoupled_fallback = false\n", "f.toml", ".").fidelity.coupled_fallback);
+  try {
+    inverse::parse_fit_spec(head + "[fidelity]\ncoupled_fallback = \"no\"\n", "f.toml", ".");
+    ADD_FAILURE() << "coupled_fallback = \"no\" accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("fidelity.coupled_fallback"), std::string::npos) << e.what();
+  }
+  // Case 06 on the coupled route at 20 mm: the wall continuation stalls (s = 0.17, about 1 s).
+  const auto model = make_drum_model(std::string(DRUMCAL_SOURCE_ROOT) + "/experiments/study/case06.toml",
+                                     {{"models.granular_temperature.model", "algebraic"},
+                                      {"models.friction.blend_width", "0.01"},
+                                      {"numerics.regularisation.theta_dilute_blend", "1"},
+                                      {"numerics.initial_bed", "lithostatic"},
+                                      {"numerics.cell_size_m", "0.02"},
+                                      {"numerics.mode", "steady"},
+                                      {"numerics.step", "coupled"}});
+  Case c;
+  c.rpm = 20;
+  Fidelity strict;
+  strict.coupled_fallback = false;
+  const CaseResult failed = model->evaluate_case(c, strict);
+  EXPECT_FALSE(failed.ok);
+  EXPECT_NE(failed.reason.find("no fallback to the segregated step"), std::string::npos) << failed.reason;
+  EXPECT_NE(failed.reason.find("wall continuation stalled"), std::string::npos) << failed.reason;
+  const CaseResult mixed = model->evaluate_case(c, Fidelity{});
+  EXPECT_NE(mixed.mode_reason.find("coupled step failed"), std::string::npos) << mixed.mode_reason;
+  EXPECT_NE(mixed.mode_reason.find("segregated steady mode"), std::string::npos) << mixed.mode_reason;
+}
+
 TEST(InverseDrumTwin, FidelityColdOverridesAreReadAndApplyOnlyToColdCases) {
   const std::string spec = kMinimalSpec + R"([fidelity]
 overrides = ["numerics.revolutions=0.25"]
