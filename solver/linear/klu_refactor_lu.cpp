@@ -59,30 +59,20 @@ bool KluRefactorLU::factorize(const Eigen::SparseMatrix<double>& M) {
   return full_factorize();  // a zero pivot in the old order: search again
 }
 
-Eigen::VectorXd KluRefactorLU::solve(const Eigen::VectorXd& b) {
+Eigen::VectorXd KluRefactorLU::solve(const Eigen::VectorXd& b) { return solve_checked(b, false); }
+
+Eigen::VectorXd KluRefactorLU::solve_transposed(const Eigen::VectorXd& b) { return solve_checked(b, true); }
+
+Eigen::VectorXd KluRefactorLU::solve_checked(const Eigen::VectorXd& b, bool transposed) {
   if (!klu_->numeric || !M_) return {};
   for (int attempt = 0; attempt < 2; ++attempt) {
     Eigen::VectorXd x = b;
-    klu_solve(klu_->symbolic, klu_->numeric, n_, 1, x.data(), &klu_->common);
+    if (transposed) klu_tsolve(klu_->symbolic, klu_->numeric, n_, 1, x.data(), &klu_->common);
+    else klu_solve(klu_->symbolic, klu_->numeric, n_, 1, x.data(), &klu_->common);
     const double bmax = b.cwiseAbs().maxCoeff();
-    const double r = (b - (*M_) * x).cwiseAbs().maxCoeff();
+    const double r = transposed ? (b - M_->transpose() * x).cwiseAbs().maxCoeff() : (b - (*M_) * x).cwiseAbs().maxCoeff();
     if (std::isfinite(r) && r <= residual_tol_ * std::max(bmax, 1e-300)) return x;
     if (fresh_) return x;  // already from a pivot search: nothing better to offer
-    ++residual_redo_;
-    if (!full_factorize()) return {};
-  }
-  return {};
-}
-
-Eigen::VectorXd KluRefactorLU::solve_transposed(const Eigen::VectorXd& b) {
-  if (!klu_->numeric || !M_) return {};
-  for (int attempt = 0; attempt < 2; ++attempt) {
-    Eigen::VectorXd x = b;
-    klu_tsolve(klu_->symbolic, klu_->numeric, n_, 1, x.data(), &klu_->common);
-    const double bmax = b.cwiseAbs().maxCoeff();
-    const double r = (b - M_->transpose() * x).cwiseAbs().maxCoeff();
-    if (std::isfinite(r) && r <= residual_tol_ * std::max(bmax, 1e-300)) return x;
-    if (fresh_) return x;
     ++residual_redo_;
     if (!full_factorize()) return {};
   }

@@ -51,6 +51,8 @@ class KluRefactorLU {
   long residual_refactorisations() const { return residual_redo_; }  ///< full factorisations a residual check forced
 
  private:
+  /// solve() and solve_transposed(): the residual check and the one retry with a pivot search.
+  Eigen::VectorXd solve_checked(const Eigen::VectorXd& b, bool transposed);
   bool full_factorize();
   void release();
   double residual_tol_;

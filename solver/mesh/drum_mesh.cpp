@@ -157,57 +157,65 @@ int DrumMesh::locate(const Eigen::Vector2d& x) const {
   return cell(n_r_ - 1, i);
 }
 
-double DrumMesh::interpolate(const Eigen::VectorXd& field, const Eigen::Vector2d& x) const {
-  if (locate(x) < 0) return std::numeric_limits<double>::quiet_NaN();
+DrumMesh::InterpolationStencil DrumMesh::interpolation_stencil(const Eigen::Vector2d& x) const {
+  InterpolationStencil st;
+  if (locate(x) < 0) return st;
+  st.inside = true;
   const double r = x.norm();
   double th = std::atan2(x.y(), x.x());
   if (th < 0) th += kTwoPi;
   // Angular interpolation between sector bisectors.
   const double s = th / dtheta_ - 0.5;
-  const int i0 = static_cast<int>(std::floor(s));
-  const double wt = s - i0;
-  auto ring_value = [&](int j) {
-    return (1 - wt) * field[cell(j, i0)] + wt * field[cell(j, i0 + 1)];
-  };
+  st.i0 = static_cast<int>(std::floor(s));
+  st.wt = s - st.i0;
   if (r <= ring_centroid_r_[0]) {
-    const double w = r / ring_centroid_r_[0];
-    return (1 - w) * field[0] + w * ring_value(0);
+    st.kind = InterpolationStencil::kCentre;
+    st.w = r / ring_centroid_r_[0];
+    return st;
   }
-  if (r >= ring_centroid_r_[n_r_ - 1]) return ring_value(n_r_ - 1);
-  int j = 0;
-  while (j + 1 < n_r_ && ring_centroid_r_[j + 1] < r) ++j;
-  const double wr = (r - ring_centroid_r_[j]) / (ring_centroid_r_[j + 1] - ring_centroid_r_[j]);
-  return (1 - wr) * ring_value(j) + wr * ring_value(j + 1);
+  if (r >= ring_centroid_r_[n_r_ - 1]) {
+    st.kind = InterpolationStencil::kOuter;
+    st.j = n_r_ - 1;
+    return st;
+  }
+  st.kind = InterpolationStencil::kBetween;
+  while (st.j + 1 < n_r_ && ring_centroid_r_[st.j + 1] < r) ++st.j;
+  st.w = (r - ring_centroid_r_[st.j]) / (ring_centroid_r_[st.j + 1] - ring_centroid_r_[st.j]);
+  return st;
+}
+
+double DrumMesh::interpolate(const Eigen::VectorXd& field, const Eigen::Vector2d& x) const {
+  const InterpolationStencil st = interpolation_stencil(x);
+  if (!st.inside) return std::numeric_limits<double>::quiet_NaN();
+  auto ring_value = [&](int j) {
+    return (1 - st.wt) * field[cell(j, st.i0)] + st.wt * field[cell(j, st.i0 + 1)];
+  };
+  switch (st.kind) {
+    case InterpolationStencil::kCentre: return (1 - st.w) * field[0] + st.w * ring_value(0);
+    case InterpolationStencil::kOuter: return ring_value(st.j);
+    case InterpolationStencil::kBetween: break;
+  }
+  return (1 - st.w) * ring_value(st.j) + st.w * ring_value(st.j + 1);
 }
 
 std::vector<std::pair<int, double>> DrumMesh::interpolation_weights(const Eigen::Vector2d& x) const {
   std::vector<std::pair<int, double>> w;
-  if (locate(x) < 0) return w;
-  const double r = x.norm();
-  double th = std::atan2(x.y(), x.x());
-  if (th < 0) th += kTwoPi;
-  const double s = th / dtheta_ - 0.5;
-  const int i0 = static_cast<int>(std::floor(s));
-  const double wt = s - i0;
+  const InterpolationStencil st = interpolation_stencil(x);
+  if (!st.inside) return w;
   auto ring = [&](int j, double f) {
-    w.emplace_back(cell(j, i0), f * (1 - wt));
-    w.emplace_back(cell(j, i0 + 1), f * wt);
+    w.emplace_back(cell(j, st.i0), f * (1 - st.wt));
+    w.emplace_back(cell(j, st.i0 + 1), f * st.wt);
   };
-  if (r <= ring_centroid_r_[0]) {
-    const double a = r / ring_centroid_r_[0];
-    w.emplace_back(0, 1 - a);
-    ring(0, a);
-    return w;
+  switch (st.kind) {
+    case InterpolationStencil::kCentre:
+      w.emplace_back(0, 1 - st.w);
+      ring(0, st.w);
+      return w;
+    case InterpolationStencil::kOuter: ring(st.j, 1.0); return w;
+    case InterpolationStencil::kBetween: break;
   }
-  if (r >= ring_centroid_r_[n_r_ - 1]) {
-    ring(n_r_ - 1, 1.0);
-    return w;
-  }
-  int j = 0;
-  while (j + 1 < n_r_ && ring_centroid_r_[j + 1] < r) ++j;
-  const double wr = (r - ring_centroid_r_[j]) / (ring_centroid_r_[j + 1] - ring_centroid_r_[j]);
-  ring(j, 1 - wr);
-  ring(j + 1, wr);
+  ring(st.j, 1 - st.w);
+  ring(st.j + 1, st.w);
   return w;
 }
 

@@ -86,6 +86,17 @@ class DrumMesh {
   std::vector<std::pair<int, double>> interpolation_weights(const Eigen::Vector2d& x) const;
 
  private:
+  /// Where x falls for interpolate() and interpolation_weights() (one computation, two uses):
+  /// angular weight wt between sectors i0 and i0 + 1; radially, the centre cell blended with ring
+  /// 0 by w (kCentre), the outer ring alone (kOuter), or rings j and j + 1 blended by w (kBetween).
+  struct InterpolationStencil {
+    bool inside = false;
+    enum Kind { kCentre, kOuter, kBetween } kind = kBetween;
+    int i0 = 0, j = 0;
+    double wt = 0, w = 0;
+  };
+  InterpolationStencil interpolation_stencil(const Eigen::Vector2d& x) const;
+
   double radius_ = 0, r_c_ = 0, dtheta_ = 0;
   int n_r_ = 0, n_theta_ = 0;
   std::vector<double> ring_r_;

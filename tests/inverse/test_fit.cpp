@@ -184,6 +184,33 @@ Targets linear_targets(const std::vector<double>& speeds) {
   return t;
 }
 
+/// Rosenbrock's targets (angle 0 +- 1, u_t(0.5) = 0 +- 1) and a spec from (-1.2, 1) in [-2, 2]^2.
+Targets rosenbrock_targets() {
+  Targets t;
+  t.file = "rosenbrock-targets";
+  SpeedTarget s;
+  s.rpm = 20;
+  s.angle_deg = 0;
+  s.angle_sigma_deg = 1;
+  s.profile = {{0.5, 0.0, 1.0}};
+  t.speeds = {s};
+  return t;
+}
+FitSpec rosenbrock_spec(const std::string& optimizer, const std::string& derivatives = "central") {
+  FitSpec spec;
+  spec.file = "rosenbrock-spec";
+  spec.speeds = {20};
+  spec.threads = 1;
+  spec.parameters = {param("rosenbrock.x", -2, 2, Scale::kLinear, {-1.2}),
+                     param("rosenbrock.y", -2, 2, Scale::kLinear, {1.0})};
+  spec.optimizer.name = optimizer;
+  spec.optimizer.max_evaluations = 4000;
+  spec.optimizer.function_tolerance = 1e-15;
+  spec.optimizer.parameter_tolerance = 1e-12;
+  spec.optimizer.derivatives = derivatives;
+  return spec;
+}
+
 }  // namespace
 
 TEST(InverseFit, SyntheticTwinRecoveredByCeresLmAndBobyqa) {
@@ -210,25 +237,9 @@ TEST(InverseFit, SyntheticTwinRecoveredByCeresLmAndBobyqa) {
 
 TEST(InverseFit, RosenbrockThroughTheSameInterfaceConvergesToOneOne) {
   const auto model = make_analytic_model("rosenbrock");
-  Targets t;
-  t.file = "rosenbrock-targets";
-  SpeedTarget s;
-  s.rpm = 20;
-  s.angle_deg = 0;
-  s.angle_sigma_deg = 1;
-  s.profile = {{0.5, 0.0, 1.0}};
-  t.speeds = {s};
+  const Targets t = rosenbrock_targets();
   for (const char* opt : {"ceres_lm", "ceres_dogleg", "bobyqa", "sbplx"}) {
-    FitSpec spec;
-    spec.file = "rosenbrock-spec";
-    spec.speeds = {20};
-    spec.threads = 1;
-    spec.parameters = {param("rosenbrock.x", -2, 2, Scale::kLinear, {-1.2}),
-                       param("rosenbrock.y", -2, 2, Scale::kLinear, {1.0})};
-    spec.optimizer.name = opt;
-    spec.optimizer.max_evaluations = 4000;
-    spec.optimizer.function_tolerance = 1e-15;
-    spec.optimizer.parameter_tolerance = 1e-12;
+    const FitSpec spec = rosenbrock_spec(opt);
     FitRunOptions ro;
     ro.progress = false;
     const FitResult r = run_fit(spec, t, *model, ro);
@@ -246,28 +257,8 @@ TEST(InverseFit, ExactDerivativesGiveTheCentralJacobianAndFewerPoints) {
   // engine's Jacobian (chain rule through the scaled parameters and the profile interpolation)
   // equals the central-difference one, and Ceres converges to (1, 1) on one point per Jacobian.
   const auto model = make_analytic_model("rosenbrock");
-  Targets t;
-  t.file = "rosenbrock-targets";
-  SpeedTarget s;
-  s.rpm = 20;
-  s.angle_deg = 0;
-  s.angle_sigma_deg = 1;
-  s.profile = {{0.5, 0.0, 1.0}};
-  t.speeds = {s};
-  auto spec_with = [](const std::string& derivatives) {
-    FitSpec spec;
-    spec.file = "rosenbrock-spec";
-    spec.speeds = {20};
-    spec.threads = 1;
-    spec.parameters = {param("rosenbrock.x", -2, 2, Scale::kLinear, {-1.2}),
-                       param("rosenbrock.y", -2, 2, Scale::kLinear, {1.0})};
-    spec.optimizer.name = "ceres_lm";
-    spec.optimizer.max_evaluations = 4000;
-    spec.optimizer.function_tolerance = 1e-15;
-    spec.optimizer.parameter_tolerance = 1e-12;
-    spec.optimizer.derivatives = derivatives;
-    return spec;
-  };
+  const Targets t = rosenbrock_targets();
+  auto spec_with = [](const std::string& derivatives) { return rosenbrock_spec("ceres_lm", derivatives); };
   {
     const FitSpec exact = spec_with("exact"), central = spec_with("central");
     const ParameterSpace space(exact);
@@ -303,26 +294,9 @@ TEST(InverseFit, ExactDerivativesGiveTheCentralJacobianAndFewerPoints) {
 
 TEST(InverseFit, GradientBasedNloptAlgorithmsConvergeOnRosenbrockWithExactDerivatives) {
   const auto model = make_analytic_model("rosenbrock");
-  Targets t;
-  t.file = "rosenbrock-targets";
-  SpeedTarget s;
-  s.rpm = 20;
-  s.angle_deg = 0;
-  s.angle_sigma_deg = 1;
-  s.profile = {{0.5, 0.0, 1.0}};
-  t.speeds = {s};
+  const Targets t = rosenbrock_targets();
   for (const char* opt : {"slsqp", "mma", "lbfgs"}) {
-    FitSpec spec;
-    spec.file = "rosenbrock-spec";
-    spec.speeds = {20};
-    spec.threads = 1;
-    spec.parameters = {param("rosenbrock.x", -2, 2, Scale::kLinear, {-1.2}),
-                       param("rosenbrock.y", -2, 2, Scale::kLinear, {1.0})};
-    spec.optimizer.name = opt;
-    spec.optimizer.max_evaluations = 4000;
-    spec.optimizer.function_tolerance = 1e-15;
-    spec.optimizer.parameter_tolerance = 1e-12;
-    spec.optimizer.derivatives = "exact";
+    const FitSpec spec = rosenbrock_spec(opt, "exact");
     FitRunOptions ro;
     ro.progress = false;
     const FitResult r = run_fit(spec, t, *model, ro);
