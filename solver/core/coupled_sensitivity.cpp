@@ -11,6 +11,7 @@
 
 #include "common/input_error.hpp"
 #include "common/number_format.hpp"
+#include "core/coupled_steady.hpp"
 #include "coupled/newton.hpp"
 #include "coupled/sensitivity.hpp"
 #include "diagnostics/bed_diagnostics.hpp"
@@ -58,13 +59,8 @@ class Measurer {
   }
   Measured operator()(const Eigen::VectorXd& x, std::vector<ProfilePoint>* samples = nullptr) {
     const double t0 = now_s();
-    const int n = mesh_.num_cells();
-    Eigen::VectorXd a(n), ux(n), uy(n);
-    for (int c = 0; c < n; ++c) {
-      a[c] = x[kVars * c];
-      ux[c] = x[kVars * c + 1];
-      uy[c] = x[kVars * c + 2];
-    }
+    const FlowField f = solids_field(x);
+    const Eigen::VectorXd &a = f.alpha_s, &ux = f.us_x, &uy = f.us_y;
     const double omega = scene_.operation.omega();
     const auto& spec = scene_.diagnostics;
     Measured m;
@@ -139,12 +135,7 @@ CoupledSensitivities coupled_sensitivities(const Scene& scene, const FlowField& 
     if (steady.size() != n)
       return finish("the steady state has " + std::to_string(steady.size()) + " cells, the scene's grid " +
                     std::to_string(n));
-    Eigen::VectorXd x(kVars * n);
-    for (int c = 0; c < n; ++c) {
-      x[kVars * c] = steady.alpha_s[c];
-      x[kVars * c + 1] = steady.us_x[c];
-      x[kVars * c + 2] = steady.us_y[c];
-    }
+    const Eigen::VectorXd x = coupled_state(steady);
     const double volume = coupled::solids_volume(mesh, x);
     const coupled::Discretisation d(scene, mesh);
     const coupled::Residual R(d, volume);

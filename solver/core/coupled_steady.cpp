@@ -113,6 +113,27 @@ coupled::NewtonReport coupled_steady_newton(const Scene& scene, const DrumMesh& 
   return coupled::newton_solve(coupled::Residual(d, volume), x, n, nullptr, cache);
 }
 
+Eigen::VectorXd coupled_state(const FlowField& f) {
+  Eigen::VectorXd x(kVars * f.size());
+  for (int c = 0; c < f.size(); ++c) {
+    x[kVars * c] = f.alpha_s[c];
+    x[kVars * c + 1] = f.us_x[c];
+    x[kVars * c + 2] = f.us_y[c];
+  }
+  return x;
+}
+
+FlowField solids_field(const Eigen::VectorXd& x) {
+  FlowField f;
+  f.resize(static_cast<int>(x.size() / kVars));
+  for (int c = 0; c < f.size(); ++c) {
+    f.alpha_s[c] = x[kVars * c];
+    f.us_x[c] = x[kVars * c + 1];
+    f.us_y[c] = x[kVars * c + 2];
+  }
+  return f;
+}
+
 Eigen::VectorXd coupled_cold_start(const Scene& scene, const coupled::Discretisation& d) {
   TwoFluidSolver bed(scene);
   if (initial_beds().get(scene.numerics.initial_bed) == InitialBed::kLithostatic)
@@ -144,12 +165,7 @@ CoupledSteadyOutcome solve_coupled_steady(const Scene& scene, const FlowField* i
     bool done = false;
     std::string warm_note;
     if (initial && initial->size() == n) {
-      x.resize(kVars * n);
-      for (int c = 0; c < n; ++c) {
-        x[kVars * c] = initial->alpha_s[c];
-        x[kVars * c + 1] = initial->us_x[c];
-        x[kVars * c + 2] = initial->us_y[c];
-      }
+      x = coupled_state(*initial);
       if (x.allFinite()) {
         volume = coupled::solids_volume(mesh, x);
         const coupled::NewtonReport w = coupled_steady_newton(scene, mesh, volume, 1.0, x, 0, out.jacobian.get());
@@ -184,11 +200,8 @@ CoupledSteadyOutcome solve_coupled_steady(const Scene& scene, const FlowField* i
         out.mass_error_rel = (coupled::solids_volume(mesh, x) - volume) / volume;
         const std::vector<coupled::CellClosures> cl = r.closures(x);
         FlowField& f = out.field;
-        f.resize(n);
+        f = solids_field(x);
         for (int c = 0; c < n; ++c) {
-          f.alpha_s[c] = x[kVars * c];
-          f.us_x[c] = x[kVars * c + 1];
-          f.us_y[c] = x[kVars * c + 2];
           f.p_s[c] = cl[c].p_s;
           f.theta[c] = cl[c].theta;
           f.mu_s[c] = cl[c].mu;

@@ -44,6 +44,11 @@ coupled::NewtonReport coupled_steady_newton(const Scene& scene, const DrumMesh& 
                                             double wall_homotopy, Eigen::VectorXd& x, int jacobian_max_age = 0,
                                             coupled::JacobianCache* cache = nullptr);
 
+/// The coupled unknowns (alpha_s, u_s,x, u_s,y per cell, coupled/residual.hpp) of a field, and
+/// back: a FlowField with alpha_s and u_s set from x and every other field zero.
+Eigen::VectorXd coupled_state(const FlowField& f);
+FlowField solids_field(const Eigen::VectorXd& x);
+
 /// The cold start: the scene's initial bed (numerics.initial_bed) turning rigidly with the drum,
 /// as coupled unknowns (alpha_s, u_s per cell) on d's mesh.
 Eigen::VectorXd coupled_cold_start(const Scene& scene, const coupled::Discretisation& d);

@@ -63,14 +63,9 @@ Eigen::VectorXd lithostatic_start(const Scene& scene, const Discretisation& d) {
 
 /// The angle of repose of state x (NAN and the reason when the diagnostics find none).
 double angle_of(const Scene& scene, const DrumMesh& mesh, const Eigen::VectorXd& x, std::string* reason = nullptr) {
-  const int n = mesh.num_cells();
-  Eigen::VectorXd a(n), ux(n), uy(n);
-  for (int c = 0; c < n; ++c) {
-    a[c] = x[kVars * c];
-    ux[c] = x[kVars * c + 1];
-    uy[c] = x[kVars * c + 2];
-  }
-  const BedDiagnostics bd = compute_bed_diagnostics(mesh, a, ux, uy, scene.operation.omega(), scene.diagnostics);
+  const FlowField f = solids_field(x);
+  const BedDiagnostics bd =
+      compute_bed_diagnostics(mesh, f.alpha_s, f.us_x, f.us_y, scene.operation.omega(), scene.diagnostics);
   if (reason) *reason = bd.surface.reason;
   return bd.surface.ok ? bd.surface.angle_deg : NAN;
 }

@@ -56,15 +56,6 @@ Scene case06() {
                      "numerics.cell_size_m=0.01", "numerics.mode=steady", "numerics.step=coupled"});
 }
 
-Eigen::VectorXd to_x(const FlowField& f) {
-  Eigen::VectorXd x(kVars * f.size());
-  for (int c = 0; c < f.size(); ++c) {
-    x[kVars * c] = f.alpha_s[c];
-    x[kVars * c + 1] = f.us_x[c];
-    x[kVars * c + 2] = f.us_y[c];
-  }
-  return x;
-}
 
 /// The cold solve (10 s) once per test process, and once per suite run through a state file in
 /// the test temp folder (each test of the suite is its own process): a loaded state is used only
@@ -89,7 +80,7 @@ const Solved& solved() {
   if (!loaded) {
     const CoupledSteadyOutcome o = solve_coupled_steady(scene, nullptr);
     EXPECT_TRUE(o.report.converged) << o.report.reason;
-    x = to_x(o.field);
+    x = coupled_state(o.field);
     std::printf("[sensitivities] cold solve: %s, %.2f s\n", o.report.route.c_str(), o.report.wall_time_s);
     const std::string tmp = file + ".tmp" + std::to_string(::getpid());
     {
@@ -98,13 +89,7 @@ const Solved& solved() {
     }
     std::rename(tmp.c_str(), file.c_str());
   }
-  FlowField field;
-  field.resize(mesh.num_cells());
-  for (int c = 0; c < mesh.num_cells(); ++c) {
-    field.alpha_s[c] = x[kVars * c];
-    field.us_x[c] = x[kVars * c + 1];
-    field.us_y[c] = x[kVars * c + 2];
-  }
+  const FlowField field = solids_field(x);
   const double volume = coupled::solids_volume(mesh, x);
   s = std::make_unique<Solved>(Solved{scene, std::move(mesh), x, volume, field});
   return *s;
@@ -135,14 +120,9 @@ struct Outputs {
   std::vector<double> profile;  ///< valid samples' u_t (NaN where not valid)
 };
 Outputs measure(const Solved& s, const Eigen::VectorXd& x) {
-  const int n = s.mesh.num_cells();
-  Eigen::VectorXd a(n), ux(n), uy(n);
-  for (int c = 0; c < n; ++c) {
-    a[c] = x[kVars * c];
-    ux[c] = x[kVars * c + 1];
-    uy[c] = x[kVars * c + 2];
-  }
-  const BedDiagnostics d = compute_bed_diagnostics(s.mesh, a, ux, uy, s.scene.operation.omega(), s.scene.diagnostics);
+  const FlowField f = solids_field(x);
+  const BedDiagnostics d =
+      compute_bed_diagnostics(s.mesh, f.alpha_s, f.us_x, f.us_y, s.scene.operation.omega(), s.scene.diagnostics);
   Outputs o{d.surface.ok ? d.surface.angle_deg : NAN, d.active_layer.ok ? d.active_layer.thickness_m : NAN, {}};
   for (const auto& p : d.profile) o.profile.push_back(p.valid ? p.u_t : NAN);
   return o;
@@ -324,13 +304,7 @@ TEST(Sensitivities, ReusingTheSolvesJacobianGivesTheFreshJacobiansAnswer) {
   ASSERT_TRUE(n.converged) << n.reason;
   ASSERT_TRUE(cache.holds_steady_factorisation());
   EXPECT_GT((cache.jacobian_state() - x).lpNorm<Eigen::Infinity>(), 0.0);  // J is not at the state
-  FlowField f;
-  f.resize(s.mesh.num_cells());
-  for (int c = 0; c < s.mesh.num_cells(); ++c) {
-    f.alpha_s[c] = x[kVars * c];
-    f.us_x[c] = x[kVars * c + 1];
-    f.us_y[c] = x[kVars * c + 2];
-  }
+  const FlowField f = solids_field(x);
   const CoupledSensitivities fresh = coupled_sensitivities(sc, f, kKeys);
   const CoupledSensitivities reused = coupled_sensitivities(sc, f, kKeys, &cache);
   ASSERT_TRUE(fresh.ok && reused.ok) << fresh.reason << reused.reason;
